@@ -25,12 +25,15 @@ from dataclasses import dataclass
 import numba as nb
 import numpy as np
 
-from ehadata.controllers.base import KERNEL_TYPE, compiled_kernel
+from ehadata import vecmath as vm
+from ehadata.controllers.base import (KERNEL_TYPE, LANE_KERNEL_TYPE, compiled_kernel, compiled_lane_kernel,
+                                      no_lane_kernel)
 from ehadata.errors import ConfigError
 from ehadata.faults import (FT_END, FT_KIND, FT_ONSET, FT_P0, FT_STEADY, KIND_LEAKAGE, KIND_LOE,
                             KIND_SENSOR, ACTIVE_FRACTION, SENSOR_CHANNELS, TRUTH_CHANNELS,
                             fault_table)
-from ehadata.plant import (DP_F0, DP_FA, DP_FW, DP_QA, DP_QW, PP_PS, actuator_faults, forcing, plant_rhs, rk4_step,
+from ehadata.plant import (DP_F0, DP_FA, DP_FW, DP_LEAK, DP_LEAK_START, DP_QA, DP_QW, PP_PS, actuator_faults,
+                           disturbance_column, fault_row, forcing, plant_column, plant_rhs, rk4_core, rk4_step,
                            segment_switches)
 from ehadata.references import reference_derivatives
 from ehadata.result import STATUS_DIVERGED, STATUS_OK, SignalSpec, SimulationResult
@@ -101,12 +104,12 @@ def _sensor_fault_step(t, h, tm, sf, ft, n_faults):
 
 
 @nb.njit(cache=True, inline="always")
-def _leak_in(t0, t1, ft, n_faults, dp):
-    """Is a leakage (fault or disturbance) present anywhere in [t0, t1)?"""
-    if dp[9] != 0.0 and t1 > dp[10]:
+def _leak_in(t0, t1, ft_all, r, n_faults, dp, lane):
+    """Is a leakage (fault or disturbance) present anywhere in [t0, t1) for run ``r``?"""
+    if dp[DP_LEAK, lane] != 0.0 and t1 > dp[DP_LEAK_START, lane]:
         return True
     for i in range(n_faults):
-        if ft[i, FT_KIND] == KIND_LEAKAGE and t1 > ft[i, FT_ONSET] and t0 < ft[i, FT_END]:
+        if ft_all[r, i, FT_KIND] == KIND_LEAKAGE and t1 > ft_all[r, i, FT_ONSET] and t0 < ft_all[r, i, FT_END]:
             return True
     return False
 
@@ -127,40 +130,43 @@ def _normal(state):
     """A standard normal draw (Box-Muller on two splitmix64 uniforms)."""
     state, u1 = _splitmix64(state)
     state, u2 = _splitmix64(state)
-    return state, math.sqrt(-2.0 * math.log(u1)) * math.cos(2.0 * math.pi * u2)
+    return state, math.sqrt(-2.0 * vm.log(u1)) * vm.cos_2pi(u2)
 
 
 @nb.njit(cache=True, inline="always")
-def _record_truth(t, ft, nf, sf, mag, act):
-    """Ground truth at ``t`` (SPEC §3.4): per-component magnitude and active flag."""
+def _record_truth(t, ft_all, r, nf, sf, lane, mag_all, act_all, j):
+    """Ground truth of run ``r`` at ``t`` (SPEC §3.4): per-component magnitude and active flag,
+    written to record ``j``."""
     for c in range(6):
-        mag[c] = 0.0
-        act[c] = 0
+        mag_all[r, j, c] = 0.0
+        act_all[r, j, c] = 0
     nu_t = 1.0
     for i in range(nf):
-        kind = ft[i, FT_KIND]
-        present = t >= ft[i, FT_ONSET] and t < ft[i, FT_END]
+        kind = ft_all[r, i, FT_KIND]
+        present = t >= ft_all[r, i, FT_ONSET] and t < ft_all[r, i, FT_END]
         if kind == KIND_SENSOR:
-            c = 3 + int(ft[i, FT_P0])
-            m = sf[i]
-            mag[c] += m
-        elif kind == KIND_LEAKAGE:
-            c = 0
-            m, _, _ = actuator_faults(t, t, ft[i:i + 1], 1)
-            mag[c] += m
-        elif kind == KIND_LOE:
-            c = 1
-            _, nu_i, _ = actuator_faults(t, t, ft[i:i + 1], 1)
-            nu_t *= nu_i
-            m = 1.0 - nu_i
+            c = 3 + int(ft_all[r, i, FT_P0])
+            m = sf[lane, i]
+            mag_all[r, j, c] += m
+        elif kind == KIND_LEAKAGE or kind == KIND_LOE:
+            ct_i, nu_i, _ = fault_row(t, t, kind, ft_all[r, i, FT_ONSET], ft_all[r, i, FT_END], ft_all[r, i, FT_P0],
+                                      ft_all[r, i, FT_P0 + 1])
+            if kind == KIND_LEAKAGE:
+                c = 0
+                m = ct_i
+                mag_all[r, j, c] += m
+            else:
+                c = 1
+                nu_t *= nu_i
+                m = 1.0 - nu_i
         else:
             c = 2
-            m = ft[i, FT_P0] if present else 0.0
-            mag[c] += m
-        steady = ft[i, FT_STEADY]
+            m = ft_all[r, i, FT_P0] if present else 0.0
+            mag_all[r, j, c] += m
+        steady = ft_all[r, i, FT_STEADY]
         if present and steady != 0.0 and abs(m) > ACTIVE_FRACTION * abs(steady):
-            act[c] = 1
-    mag[1] = 1.0 - nu_t
+            act_all[r, j, c] = 1
+    mag_all[r, j, 1] = 1.0 - nu_t
 
 
 #: Samples between re-anchorings of the sinusoidal forcing, which is advanced by exact
@@ -168,164 +174,362 @@ def _record_truth(t, ft, nf, sf, mag, act):
 ANCHOR_EVERY = 1000
 
 
+@nb.njit(cache=True, inline="always")
+def _split_sample(t, t_end, n_step, h_k, x1, x2, x3, u, pv, dv, ft, nf, ev, q, sf, rs_l, rc_l, rs_q, rc_q,
+                  sw_l, cw_l, sw_q, cw_q):
+    """One run's plant over a sample with an event inside it: a step that contains an event is
+    split there, with the forcing evaluated directly; the others are the regular steps."""
+    n_ev = ev.shape[0]
+    f0, fa_, qa_ = dv[DP_F0], dv[DP_FA], dv[DP_QA]
+    for s_i in range(1, n_step + 1):
+        sm_l = sw_l * rc_l + cw_l * rs_l
+        cm_l = cw_l * rc_l - sw_l * rs_l
+        s1_l = sm_l * rc_l + cm_l * rs_l
+        c1_l = cm_l * rc_l - sm_l * rs_l
+        sm_q = sw_q * rc_q + cw_q * rs_q
+        cm_q = cw_q * rc_q - sw_q * rs_q
+        s1_q = sm_q * rc_q + cm_q * rs_q
+        c1_q = cm_q * rc_q - sm_q * rs_q
+        tc = t + (s_i - 1) * h_k
+        target = t_end if s_i == n_step else t + s_i * h_k
+        while q < n_ev and ev[q] <= tc:
+            q += 1
+        if q < n_ev and ev[q] < target:
+            while tc < target:
+                while q < n_ev and ev[q] <= tc:
+                    q += 1
+                stop = ev[q] if q < n_ev and ev[q] < target else target
+                hh = stop - tc
+                fa, qa = forcing(tc, dv)
+                fm, qm = forcing(tc + 0.5 * hh, dv)
+                fb, qb = forcing(stop, dv)
+                if nf > 0:
+                    _sensor_fault_step(tc, hh, tc + 0.5 * hh, sf, ft, nf)
+                x1, x2, x3 = rk4_step(tc, hh, x1, x2, x3, u, pv, dv, ft, nf, fa, qa, fm, qm, fb, qb)
+                tc = stop
+        else:
+            hh = target - tc
+            if nf > 0:
+                _sensor_fault_step(tc, hh, tc + 0.5 * hh, sf, ft, nf)
+            x1, x2, x3 = rk4_step(tc, hh, x1, x2, x3, u, pv, dv, ft, nf, f0 + fa_ * sw_l, qa_ * sw_q,
+                                  f0 + fa_ * sm_l, qa_ * sm_q, f0 + fa_ * s1_l, qa_ * s1_q)
+        sw_l, cw_l, sw_q, cw_q = s1_l, c1_l, s1_q, c1_q
+    return x1, x2, x3, q, sw_l, cw_l, sw_q, cw_q
+
+
+#: Runs simulated in lock-step: the plant is integrated for a block of runs at once, with the
+#: loop over the block's runs innermost so that the compiler vectorises it.
+BLOCK = 32
+
+#: Rows of the plant's packed per-run state in the lock-step loop: the states, the held command,
+#: the forcing sinusoids and their half-step rotations, the sample's step count and length,
+#: whether an event splits the sample, the current step's start, length, midpoint and whether
+#: it is taken, and the fault values C_t, nu, zeta at the step's start, midpoint and end.
+(L_X1, L_X2, L_X3, L_U, L_SWL, L_CWL, L_SWQ, L_CWQ, L_RSL, L_RCL, L_RSQ, L_RCQ, L_N, L_HK, L_SPLIT,
+ L_TC, L_H, L_TM, L_GO, L_F) = range(20)
+N_LANE = L_F + 9
+
+
+@nb.njit(cache=True, error_model="numpy")
+def _step_spans(ls, nl, s_i, t, t_end):
+    """Span of every run's ``s_i``-th plant step of the sample, and whether the run takes it."""
+    f = ls.reshape(ls.size)  # flat, so that rows are a constant BLOCK apart and the loops vectorise
+    for l in range(nl):
+        n = f[(L_N) * BLOCK + l]
+        tc = t + (s_i - 1) * f[(L_HK) * BLOCK + l]
+        f[(L_TC) * BLOCK + l] = tc
+        f[(L_H) * BLOCK + l] = (t_end if s_i == n else t + s_i * f[(L_HK) * BLOCK + l]) - tc
+        f[(L_TM) * BLOCK + l] = tc + 0.5 * f[(L_H) * BLOCK + l]
+        f[(L_GO) * BLOCK + l] = 1.0 if s_i <= n and f[(L_SPLIT) * BLOCK + l] == 0.0 else 0.0
+
+
+@nb.njit(cache=True, error_model="numpy")
+def _fault_values(ls, fts):
+    """C_t, nu and zeta_u at every run's step start, midpoint and end (:func:`actuator_faults`
+    over the (row, field, run) fault table, the same sums in the same order)."""
+    f = ls.reshape(ls.size)  # flat, so that rows are a constant BLOCK apart and the loops vectorise
+    nl = fts.shape[2]
+    for c in range(3):
+        for l in range(nl):
+            f[(L_F + 3 * c) * BLOCK + l] = 0.0
+            f[(L_F + 3 * c + 1) * BLOCK + l] = 1.0
+            f[(L_F + 3 * c + 2) * BLOCK + l] = 0.0
+    for i in range(fts.shape[0]):
+        for c in range(3):
+            for l in range(nl):
+                tc = f[(L_TC) * BLOCK + l]
+                ta = tc if c == 0 else (f[(L_TM) * BLOCK + l] if c == 1 else tc + f[(L_H) * BLOCK + l])
+                fc, fn, fz = fault_row(ta, f[(L_TM) * BLOCK + l], fts[i, FT_KIND, l], fts[i, FT_ONSET, l],
+                                       fts[i, FT_END, l], fts[i, FT_P0, l], fts[i, FT_P0 + 1, l])
+                f[(L_F + 3 * c) * BLOCK + l] += fc
+                f[(L_F + 3 * c + 1) * BLOCK + l] *= fn
+                f[(L_F + 3 * c + 2) * BLOCK + l] += fz
+
+
+@nb.njit(cache=True, error_model="numpy")
+def _rk4_lanes(ls, pp, dp):
+    """One RK4 plant step of every run that takes it (:func:`rk4_core`), the forcing sinusoids
+    advanced to the step's midpoint and end by exact rotation (SPEC §2.2)."""
+    f = ls.reshape(ls.size)  # flat, so that rows are a constant BLOCK apart and the loops vectorise
+    nl = pp.shape[1]
+    for l in range(nl):
+        sw_l, cw_l, sw_q, cw_q = f[(L_SWL) * BLOCK + l], f[(L_CWL) * BLOCK + l], f[(L_SWQ) * BLOCK + l], f[(L_CWQ) * BLOCK + l]
+        rs_l, rc_l, rs_q, rc_q = f[(L_RSL) * BLOCK + l], f[(L_RCL) * BLOCK + l], f[(L_RSQ) * BLOCK + l], f[(L_RCQ) * BLOCK + l]
+        sm_l = sw_l * rc_l + cw_l * rs_l
+        cm_l = cw_l * rc_l - sw_l * rs_l
+        s1_l = sm_l * rc_l + cm_l * rs_l
+        c1_l = cm_l * rc_l - sm_l * rs_l
+        sm_q = sw_q * rc_q + cw_q * rs_q
+        cm_q = cw_q * rc_q - sw_q * rs_q
+        s1_q = sm_q * rc_q + cm_q * rs_q
+        c1_q = cm_q * rc_q - sm_q * rs_q
+        pv = plant_column(pp, l)
+        dv = disturbance_column(dp, l)
+        f0, fa, qa = dv[DP_F0], dv[DP_FA], dv[DP_QA]
+        dist_on, leak = segment_switches(f[(L_TM) * BLOCK + l], dv)
+        n1, n2, n3 = rk4_core(f[(L_H) * BLOCK + l], f[(L_X1) * BLOCK + l], f[(L_X2) * BLOCK + l], f[(L_X3) * BLOCK + l], f[(L_U) * BLOCK + l], pv, dv, dist_on,
+                              f[(L_F) * BLOCK + l] + leak, f[(L_F + 1) * BLOCK + l], f[(L_F + 2) * BLOCK + l],
+                              f[(L_F + 3) * BLOCK + l] + leak, f[(L_F + 4) * BLOCK + l], f[(L_F + 5) * BLOCK + l],
+                              f[(L_F + 6) * BLOCK + l] + leak, f[(L_F + 7) * BLOCK + l], f[(L_F + 8) * BLOCK + l],
+                              f0 + fa * sw_l, qa * sw_q, f0 + fa * sm_l, qa * sm_q, f0 + fa * s1_l, qa * s1_q)
+        go = f[(L_GO) * BLOCK + l] != 0.0
+        f[(L_X1) * BLOCK + l] = n1 if go else f[(L_X1) * BLOCK + l]
+        f[(L_X2) * BLOCK + l] = n2 if go else f[(L_X2) * BLOCK + l]
+        f[(L_X3) * BLOCK + l] = n3 if go else f[(L_X3) * BLOCK + l]
+        f[(L_SWL) * BLOCK + l] = s1_l if go else sw_l
+        f[(L_CWL) * BLOCK + l] = c1_l if go else cw_l
+        f[(L_SWQ) * BLOCK + l] = s1_q if go else sw_q
+        f[(L_CWQ) * BLOCK + l] = c1_q if go else cw_q
+
+
 _T = nb.types
 _SIMULATE_SIGNATURE = _T.void(
-    KERNEL_TYPE, _T.float64[:, ::1], _T.float64[:, ::1], _T.float64[:, :, ::1], _T.int64[::1], _T.float64[:, ::1],
+    KERNEL_TYPE, LANE_KERNEL_TYPE, _T.boolean, _T.float64[:, ::1], _T.float64[:, ::1], _T.float64[:, :, ::1], _T.int64[::1], _T.float64[:, ::1],
     _T.float64[:, ::1], _T.float64[:, ::1], _T.float64[:, ::1], _T.float64[:, ::1], _T.float64[:, ::1],
     _T.uint64[::1], _T.int64, _T.float64, _T.int64, _T.int64, _T.int64, _T.float64, _T.float64, _T.float64,
     _T.boolean, _T.float64[:, :, ::1], _T.float64[:, :, ::1], _T.float64[:, ::1], _T.float64[:, ::1],
     _T.float64[:, :, ::1], _T.int8[:, :, ::1], _T.float64[:, :, ::1], _T.int8[::1], _T.float64[::1], _T.int8[::1])
 
 
-@nb.njit(_SIMULATE_SIGNATURE, cache=True)
-def _simulate_batch(kernel, pp_all, dp_all, ft_all, nf_all, ev_all, sp_all, rp_all, cp_all, cs_all,
+@nb.njit(cache=True)
+def _columns(a, b0, b1):
+    """Rows ``b0:b1`` of a (run, field) array as a C-contiguous (field, run) array."""
+    out = np.empty((a.shape[1], b1 - b0))
+    for j in range(a.shape[1]):
+        for l in range(b1 - b0):
+            out[j, l] = a[b0 + l, j]
+    return out
+
+
+@nb.njit(_SIMULATE_SIGNATURE, cache=True, error_model="numpy")
+def _simulate_batch(kernel, lane_kernel, use_lanes, pp_all, dp_all, ft_all, nf_all, ev_all, sp_all, rp_all, cp_all, cs_all,
                     x0_all, seeds, n_samples, ts, n_sub, n_sub_leak, rec_every, u_max, p_limit_factor, y_limit,
                     need_truth, x_rec_all, y_rec_all, u_rec_all, r_rec_all, mag_rec_all, act_rec_all, log_rec_all,
                     status, div_t, div_reason):
-    """Simulate every run of the batch, one after the other (each run's state stays in registers):
-    measurement, control and the held-command plant integration, sample by sample."""
-    for r in range(x0_all.shape[0]):
-        pp, dp, ft, nf, ev, sp, rp = pp_all[r], dp_all[r], ft_all[r], nf_all[r], ev_all[r], sp_all[r], rp_all[r]
-        cp, cs, x0, rng = cp_all[r], cs_all[r].copy(), x0_all[r], seeds[r]
-        x_rec, y_rec, u_rec, r_rec = x_rec_all[r], y_rec_all[r], u_rec_all[r], r_rec_all[r]
-        mag_rec, act_rec, log_rec = mag_rec_all[r], act_rec_all[r], log_rec_all[r]
-        n_log = log_rec.shape[1]
-        n_ev = ev.shape[0]
-        y = np.empty(3)
-        ref = np.empty(4)
-        xt = np.zeros(4)
-        log = np.zeros(max(n_log, 1))
-        sf = np.zeros(max(1, ft.shape[0]))
-        x1, x2, x3 = x0[0], x0[1], x0[2]
-        u_prev = 0.0
-        q = 0
-        status[r] = 0
-        div_t[r] = np.nan
-        div_reason[r] = 0
-        has_sensor_noise = sp[0] > 0.0 or sp[1] > 0.0 or sp[2] > 0.0
-        # half-step rotations of the two forcing sinusoids, for the regular and the leakage step
-        rot = np.empty(8)
-        for j in range(2):
-            hj = ts / (n_sub if j == 0 else n_sub_leak)
-            rot[4 * j] = math.sin(0.5 * dp[DP_FW] * hj)
-            rot[4 * j + 1] = math.cos(0.5 * dp[DP_FW] * hj)
-            rot[4 * j + 2] = math.sin(0.5 * dp[DP_QW] * hj)
-            rot[4 * j + 3] = math.cos(0.5 * dp[DP_QW] * hj)
-        sw_l, cw_l, sw_q, cw_q = 0.0, 1.0, 0.0, 1.0
-        n_sub_max = max(n_sub, n_sub_leak)
+    """Simulate every run of the batch, in blocks of :data:`BLOCK` runs advanced in lock-step:
+    measurement, control (the lane kernel on the whole block when ``use_lanes``, else the
+    scalar kernel run by run) and the held-command plant integration, sample by sample. Each
+    run's arithmetic is the same whatever block it is in, so a batch equals its runs one by one."""
+    n_runs = x0_all.shape[0]
+    n_ft = ft_all.shape[1]
+    n_log = log_rec_all.shape[2]
+    n_sub_max = max(n_sub, n_sub_leak)
+    n_ev = ev_all.shape[1]
+    for b0 in range(0, n_runs, BLOCK):
+        b1 = min(b0 + BLOCK, n_runs)
+        nl = b1 - b0
+        pp = _columns(pp_all, b0, b1)
+        dp = _columns(dp_all, b0, b1)
+        # the fault tables as (row, field, run) for the vectorised fault evaluation
+        fts = np.empty((n_ft, 5, nl))
+        for i in range(n_ft):
+            for l in range(nl):
+                for c in range(5):
+                    fts[i, c, l] = ft_all[b0 + l, i, c]
+        cs = cs_all[b0:b1].copy()
+        # the lane kernel's (field, run) views of the same things
+        cp_l = _columns(cp_all, b0, b1) if use_lanes else np.empty((0, 0))
+        cs_l = _columns(cs_all, b0, b1) if use_lanes else np.empty((0, 0))
+        log_l = np.zeros((max(n_log, 1), nl))
+        y_l = np.empty((3, nl))
+        ref_l = np.empty((4, nl))
+        u_l = np.empty(nl)
+        y = np.empty((nl, 3))
+        ref = np.empty((nl, 4))
+        xt = np.zeros((nl, 4))
+        log = np.zeros((nl, max(n_log, 1)))
+        sf = np.zeros((nl, max(1, n_ft)))
+        ls = np.zeros((N_LANE, BLOCK))   # the plant's per-run state, one row per quantity (L_*)
+        rng = seeds[b0:b1].copy()
+        q = np.zeros(nl, dtype=np.int64)
+        active = np.ones(nl, dtype=np.bool_)
+        has_sensor = np.zeros(nl, dtype=np.bool_)
+        has_noise = np.zeros(nl, dtype=np.bool_)
+        rot = np.empty((8, nl))          # half-step rotations of the forcing, regular and leakage step
+        u_prev = np.zeros(nl)
+        shared_ref = True
+        for l in range(nl):
+            r = b0 + l
+            ls[L_X1, l], ls[L_X2, l], ls[L_X3, l] = x0_all[r, 0], x0_all[r, 1], x0_all[r, 2]
+            ls[L_CWL, l] = 1.0
+            ls[L_CWQ, l] = 1.0
+            status[r] = 0
+            div_t[r] = np.nan
+            div_reason[r] = 0
+            has_noise[l] = sp_all[r, 0] > 0.0 or sp_all[r, 1] > 0.0 or sp_all[r, 2] > 0.0
+            for i in range(nf_all[r]):
+                if ft_all[r, i, FT_KIND] == KIND_SENSOR:
+                    has_sensor[l] = True
+            for j in range(2):
+                hj = ts / (n_sub if j == 0 else n_sub_leak)
+                rot[4 * j, l] = math.sin(0.5 * dp[DP_FW, l] * hj)
+                rot[4 * j + 1, l] = math.cos(0.5 * dp[DP_FW, l] * hj)
+                rot[4 * j + 2, l] = math.sin(0.5 * dp[DP_QW, l] * hj)
+                rot[4 * j + 3, l] = math.cos(0.5 * dp[DP_QW, l] * hj)
+            for c in range(rp_all.shape[1]):
+                if rp_all[r, c] != rp_all[b0, c]:
+                    shared_ref = False
+        n_active = nl
         for k in range(n_samples):
+            if n_active == 0:
+                break
             t = k * ts
             t_end = (k + 1) * ts
+            recording = k % rec_every == 0
+            jrec = k // rec_every
             # -- 1. measurement (6.2): y = Q(x + f_s + noise)
-            y[0] = x1
-            y[1] = x2
-            y[2] = x3
-            for i in range(nf):
-                if ft[i, FT_KIND] == KIND_SENSOR:
-                    y[int(ft[i, FT_P0])] += sf[i]
-            if has_sensor_noise:
-                for c in range(3):
-                    if sp[c] > 0.0:
-                        rng, z = _normal(rng)
-                        y[c] += sp[c] * z
-            for c in range(3):
-                qz = sp[3 + c]
-                if qz > 0.0:
-                    y[c] = qz * math.floor(y[c] / qz + 0.5)
-            # -- 2. control
-            reference_derivatives(t, rp, ref)
-            xt[0] = x1
-            xt[1] = x2
-            xt[2] = x3
-            if need_truth:
-                tm0 = t + 0.25 * ts / n_sub_max
-                ct0, nu0, z0 = actuator_faults(t, tm0, ft, nf)
-                on0, lk0 = segment_switches(tm0, dp)
-                fe, ql = forcing(t, dp) if on0 else (0.0, 0.0)
-                xt[3] = plant_rhs(x1, x2, x3, u_prev, pp, dp, ct0 + lk0, nu0, z0, on0, fe, ql)[1]
-            u = kernel(t, y, ref, xt, u_prev, cp, cs, log)
-            u_sat = u if u != u else min(max(u, -u_max), u_max)
-            u_prev = u_sat
-            if k % rec_every == 0:
-                jrec = k // rec_every
-                x_rec[jrec, 0] = x1
-                x_rec[jrec, 1] = x2
-                x_rec[jrec, 2] = x3
-                for c in range(3):
-                    y_rec[jrec, c] = y[c]
-                u_rec[jrec] = u_sat
-                r_rec[jrec] = ref[0]
-                for c in range(n_log):
-                    log_rec[jrec, c] = log[c]
-                _record_truth(t, ft, nf, sf, mag_rec[jrec], act_rec[jrec])
-            # -- 3. plant over [t, t + ts) with the command held; finer steps under leakage
-            n_step = n_sub_leak if _leak_in(t, t_end, ft, nf, dp) else n_sub
-            h_k = ts / n_step
-            j = 0 if n_step == n_sub else 4
-            rs_l, rc_l, rs_q, rc_q = rot[j], rot[j + 1], rot[j + 2], rot[j + 3]
-            if k % ANCHOR_EVERY == 0:
-                sw_l, cw_l = math.sin(dp[DP_FW] * t), math.cos(dp[DP_FW] * t)
-                sw_q, cw_q = math.sin(dp[DP_QW] * t), math.cos(dp[DP_QW] * t)
-            f0, fa_, qa_ = dp[DP_F0], dp[DP_FA], dp[DP_QA]
-            for s_i in range(1, n_step + 1):
-                # the forcing sinusoids at the step's midpoint and end, by exact rotation (SPEC §2.2)
-                sm_l = sw_l * rc_l + cw_l * rs_l
-                cm_l = cw_l * rc_l - sw_l * rs_l
-                s1_l = sm_l * rc_l + cm_l * rs_l
-                c1_l = cm_l * rc_l - sm_l * rs_l
-                sm_q = sw_q * rc_q + cw_q * rs_q
-                cm_q = cw_q * rc_q - sw_q * rs_q
-                s1_q = sm_q * rc_q + cm_q * rs_q
-                c1_q = cm_q * rc_q - sm_q * rs_q
-                tc = t + (s_i - 1) * h_k
-                target = t_end if s_i == n_step else t + s_i * h_k
-                while q < n_ev and ev[q] <= tc:
-                    q += 1
-                if q < n_ev and ev[q] < target:
-                    # an event inside this step: split it there, forcing evaluated directly
-                    while tc < target:
-                        while q < n_ev and ev[q] <= tc:
-                            q += 1
-                        stop = ev[q] if q < n_ev and ev[q] < target else target
-                        hh = stop - tc
-                        fa, qa = forcing(tc, dp)
-                        fm, qm = forcing(tc + 0.5 * hh, dp)
-                        fb, qb = forcing(stop, dp)
-                        if nf > 0:
-                            _sensor_fault_step(tc, hh, tc + 0.5 * hh, sf, ft, nf)
-                        x1, x2, x3 = rk4_step(tc, hh, x1, x2, x3, u_sat, pp, dp, ft, nf, fa, qa, fm, qm, fb, qb)
-                        tc = stop
-                else:
-                    hh = target - tc
-                    if nf > 0:
-                        _sensor_fault_step(tc, hh, tc + 0.5 * hh, sf, ft, nf)
-                    x1, x2, x3 = rk4_step(tc, hh, x1, x2, x3, u_sat, pp, dp, ft, nf,
-                                          f0 + fa_ * sw_l, qa_ * sw_q, f0 + fa_ * sm_l, qa_ * sm_q,
-                                          f0 + fa_ * s1_l, qa_ * s1_q)
-                sw_l, cw_l, sw_q, cw_q = s1_l, c1_l, s1_q, c1_q
-            # -- divergence: stop this run, NaN its remaining record
-            reason = 0
-            if not (math.isfinite(x1) and math.isfinite(x2) and math.isfinite(x3)) or u_prev != u_prev:
-                reason = 1
-            elif abs(x3) > p_limit_factor * pp[PP_PS]:
-                reason = 2
-            elif abs(x1) > y_limit:
-                reason = 3
-            if reason:
-                status[r] = 1
-                div_t[r] = t_end
-                div_reason[r] = reason
-                for jj in range(k // rec_every + 1, x_rec.shape[0]):
+            for l in range(nl):
+                y[l, 0] = ls[L_X1, l]
+                y[l, 1] = ls[L_X2, l]
+                y[l, 2] = ls[L_X3, l]
+            for l in range(nl):
+                r = b0 + l
+                if has_sensor[l]:
+                    for i in range(nf_all[r]):
+                        if ft_all[r, i, FT_KIND] == KIND_SENSOR:
+                            y[l, int(ft_all[r, i, FT_P0])] += sf[l, i]
+                if has_noise[l]:
                     for c in range(3):
-                        x_rec[jj, c] = np.nan
-                        y_rec[jj, c] = np.nan
-                    u_rec[jj] = np.nan
-                    r_rec[jj] = np.nan
+                        if sp_all[r, c] > 0.0:
+                            rng[l], z = _normal(rng[l])
+                            y[l, c] += sp_all[r, c] * z
+                for c in range(3):
+                    qz = sp_all[r, 3 + c]
+                    if qz > 0.0:
+                        y[l, c] = qz * math.floor(y[l, c] / qz + 0.5)
+            # -- 2. control
+            if shared_ref:
+                reference_derivatives(t, rp_all[b0], ref[0])
+            if use_lanes:
+                for l in range(nl):
+                    if not shared_ref:
+                        reference_derivatives(t, rp_all[b0 + l], ref[l])
+                    rl = 0 if shared_ref else l
+                    for c in range(3):
+                        y_l[c, l] = y[l, c]
+                    for c in range(4):
+                        ref_l[c, l] = ref[rl, c]
+                lane_kernel(t, y_l, ref_l, u_prev, cp_l, cs_l, log_l, u_l)
+            for l in range(nl):
+                if not active[l]:
+                    continue
+                r = b0 + l
+                rl = 0 if shared_ref else l
+                if use_lanes:
+                    u = u_l[l]
                     for c in range(n_log):
-                        log_rec[jj, c] = np.nan
-                    for c in range(6):
-                        mag_rec[jj, c] = np.nan
-                break
+                        log[l, c] = log_l[c, l]
+                else:
+                    if not shared_ref:
+                        reference_derivatives(t, rp_all[r], ref[l])
+                    xt[l, 0] = ls[L_X1, l]
+                    xt[l, 1] = ls[L_X2, l]
+                    xt[l, 2] = ls[L_X3, l]
+                    if need_truth:
+                        tm0 = t + 0.25 * ts / n_sub_max
+                        ct0, nu0, z0 = actuator_faults(t, tm0, ft_all[r], nf_all[r])
+                        dv = disturbance_column(dp, l)
+                        on0, lk0 = segment_switches(tm0, dv)
+                        fe, ql = forcing(t, dv) if on0 else (0.0, 0.0)
+                        xt[l, 3] = plant_rhs(ls[L_X1, l], ls[L_X2, l], ls[L_X3, l], u_prev[l], plant_column(pp, l), dv,
+                                             ct0 + lk0, nu0, z0, on0, fe, ql)[1]
+                    u = kernel(t, y[l], ref[rl], xt[l], u_prev[l], cp_all[r], cs[l], log[l])
+                u_prev[l] = u if u != u else min(max(u, -u_max), u_max)
+                if recording:
+                    x_rec_all[r, jrec, 0] = ls[L_X1, l]
+                    x_rec_all[r, jrec, 1] = ls[L_X2, l]
+                    x_rec_all[r, jrec, 2] = ls[L_X3, l]
+                    for c in range(3):
+                        y_rec_all[r, jrec, c] = y[l, c]
+                    u_rec_all[r, jrec] = u_prev[l]
+                    r_rec_all[r, jrec] = ref[rl, 0]
+                    for c in range(n_log):
+                        log_rec_all[r, jrec, c] = log[l, c]
+                    _record_truth(t, ft_all, r, nf_all[r], sf, l, mag_rec_all, act_rec_all, jrec)
+            # -- 3. plant over [t, t + ts) with the command held; finer steps under leakage
+            n_max = 0
+            for l in range(nl):
+                r = b0 + l
+                n_step = n_sub_leak if _leak_in(t, t_end, ft_all, r, nf_all[r], dp, l) else n_sub
+                n_max = max(n_max, n_step)
+                h_k = ts / n_step
+                ls[L_N, l] = n_step
+                ls[L_HK, l] = h_k
+                j = 0 if n_step == n_sub else 4
+                ls[L_RSL, l], ls[L_RCL, l], ls[L_RSQ, l], ls[L_RCQ, l] = rot[j, l], rot[j + 1, l], rot[j + 2, l], \
+                    rot[j + 3, l]
+                if k % ANCHOR_EVERY == 0:
+                    ls[L_SWL, l], ls[L_CWL, l] = math.sin(dp[DP_FW, l] * t), math.cos(dp[DP_FW, l] * t)
+                    ls[L_SWQ, l], ls[L_CWQ, l] = math.sin(dp[DP_QW, l] * t), math.cos(dp[DP_QW, l] * t)
+                while q[l] < n_ev and ev_all[r, q[l]] <= t:
+                    q[l] += 1
+                split = q[l] < n_ev and ev_all[r, q[l]] < t_end
+                ls[L_SPLIT, l] = 1.0 if split else 0.0
+                if split and active[l]:
+                    (ls[L_X1, l], ls[L_X2, l], ls[L_X3, l], q[l], ls[L_SWL, l], ls[L_CWL, l], ls[L_SWQ, l],
+                     ls[L_CWQ, l]) = _split_sample(
+                        t, t_end, n_step, h_k, ls[L_X1, l], ls[L_X2, l], ls[L_X3, l], u_prev[l],
+                        plant_column(pp, l), disturbance_column(dp, l),
+                        ft_all[r], nf_all[r], ev_all[r], q[l], sf[l], ls[L_RSL, l], ls[L_RCL, l], ls[L_RSQ, l],
+                        ls[L_RCQ, l], ls[L_SWL, l], ls[L_CWL, l], ls[L_SWQ, l], ls[L_CWQ, l])
+                ls[L_U, l] = u_prev[l]
+            for s_i in range(1, n_max + 1):
+                _step_spans(ls, nl, s_i, t, t_end)
+                _fault_values(ls, fts)
+                for l in range(nl):
+                    if has_sensor[l] and ls[L_GO, l] != 0.0:
+                        _sensor_fault_step(ls[L_TC, l], ls[L_H, l], ls[L_TM, l], sf[l], ft_all[b0 + l],
+                                           nf_all[b0 + l])
+                _rk4_lanes(ls, pp, dp)
+            # -- divergence: stop the run, NaN its remaining record
+            for l in range(nl):
+                if not active[l]:
+                    continue
+                r = b0 + l
+                reason = 0
+                if not (math.isfinite(ls[L_X1, l]) and math.isfinite(ls[L_X2, l]) and math.isfinite(ls[L_X3, l])) \
+                        or u_prev[l] != u_prev[l]:
+                    reason = 1
+                elif abs(ls[L_X3, l]) > p_limit_factor * pp[PP_PS, l]:
+                    reason = 2
+                elif abs(ls[L_X1, l]) > y_limit:
+                    reason = 3
+                if reason:
+                    active[l] = False
+                    n_active -= 1
+                    status[r] = 1
+                    div_t[r] = t_end
+                    div_reason[r] = reason
+                    for jj in range(jrec + 1, x_rec_all.shape[1]):
+                        for c in range(3):
+                            x_rec_all[r, jj, c] = np.nan
+                            y_rec_all[r, jj, c] = np.nan
+                        u_rec_all[r, jj] = np.nan
+                        r_rec_all[r, jj] = np.nan
+                        for c in range(n_log):
+                            log_rec_all[r, jj, c] = np.nan
+                        for c in range(6):
+                            mag_rec_all[r, jj, c] = np.nan
 
 
 def _truth_specs() -> tuple[SignalSpec, ...]:
@@ -477,7 +681,10 @@ def simulate(scenarios, *, seeds: Sequence[int] | None = None, record_interval_s
     div_reason = np.zeros(n, dtype=np.int8)
     u_max = first.u_max_v
     c = np.ascontiguousarray
-    _simulate_batch(compiled_kernel(type(ctrl)), c(pp), c(dp), c(ft), c(nf), c(ev), c(sp), c(rp), c(cp),
+    lanes = compiled_lane_kernel(type(ctrl))
+    use_lanes = lanes is not None and not any(sc.controller.uses_true_state for sc in scenarios)
+    _simulate_batch(compiled_kernel(type(ctrl)), lanes if use_lanes else no_lane_kernel, use_lanes,
+                    c(pp), c(dp), c(ft), c(nf), c(ev), c(sp), c(rp), c(cp),
                     c(cs), c(x0), seeds64, n_samples, ts, n_sub, n_sub_leak, rec_every, u_max, limits.pressure_factor,
                     limits.position_m, any(sc.controller.uses_true_state for sc in scenarios),
                     x_rec, y_rec, u_rec, r_rec, mag_rec, act_rec, log_rec,

@@ -33,6 +33,19 @@ It returns the unsaturated valve command [V]; the simulator saturates it. Every 
 C-contiguous float64 vector (:data:`KERNEL_SIGNATURE`); the simulator compiles the kernel for
 that signature and calls it through a function pointer, so that one compiled (and cached)
 simulation loop serves every controller, including user-written ones.
+
+A controller may also offer a *lane kernel* (:attr:`Controller.lane_kernel`), the same step
+for a block of runs at once, so that the compiler vectorises it across runs::
+
+    lane_kernel(t, y, ref, u_prev, params, state, log, u)
+
+with one column per run: ``y`` (3, n), ``ref`` (4, n), ``params`` (P, n), ``state`` (S, n),
+``log`` (L, n), ``u_prev`` and the output ``u`` (n,) (:data:`LANE_KERNEL_SIGNATURE`; no
+``x_true``: the simulator uses the scalar kernel when :attr:`Controller.uses_true_state`).
+Its loops should run over the runs innermost. Each run's result must not depend on the
+other columns, and the scalar kernel should be the lane kernel on one column (as the
+chapter-4 family does with :func:`ehadata.controllers.ch4.one_lane`), so that both give the
+same bits.
 """
 
 from __future__ import annotations
@@ -53,6 +66,11 @@ _VEC = nb.types.float64[::1]
 KERNEL_SIGNATURE = nb.types.float64(nb.types.float64, _VEC, _VEC, _VEC, nb.types.float64, _VEC, _VEC, _VEC)
 #: The kernel as a first-class function type (an argument of the compiled loops).
 KERNEL_TYPE = nb.types.FunctionType(KERNEL_SIGNATURE)
+_BLOCK = nb.types.float64[:, ::1]
+#: The numba signature of a lane kernel (see the module docstring).
+LANE_KERNEL_SIGNATURE = nb.types.void(nb.types.float64, _BLOCK, _BLOCK, _VEC, _BLOCK, _BLOCK, _BLOCK, _VEC)
+#: The lane kernel as a first-class function type.
+LANE_KERNEL_TYPE = nb.types.FunctionType(LANE_KERNEL_SIGNATURE)
 
 
 def compiled_kernel(cls) -> nb.core.registry.CPUDispatcher:
@@ -62,6 +80,24 @@ def compiled_kernel(cls) -> nb.core.registry.CPUDispatcher:
         raise TypeError(f"{cls.__name__}.kernel must be a numba.njit function; got {type(kernel).__name__}")
     if KERNEL_SIGNATURE.args not in kernel.overloads:
         kernel.compile(KERNEL_SIGNATURE)
+    return kernel
+
+
+@nb.njit(LANE_KERNEL_SIGNATURE, cache=True)
+def no_lane_kernel(t, y, ref, u_prev, params, state, log, u):
+    """Stands in for the lane kernel of a controller that has none (the simulator then calls
+    the scalar kernel run by run and never this)."""
+
+
+def compiled_lane_kernel(cls) -> nb.core.registry.CPUDispatcher | None:
+    """The controller class's lane kernel compiled for :data:`LANE_KERNEL_SIGNATURE`, or None."""
+    kernel = cls.lane_kernel
+    if kernel is None:
+        return None
+    if not isinstance(kernel, nb.core.registry.CPUDispatcher):
+        raise TypeError(f"{cls.__name__}.lane_kernel must be a numba.njit function; got {type(kernel).__name__}")
+    if LANE_KERNEL_SIGNATURE.args not in kernel.overloads:
+        kernel.compile(LANE_KERNEL_SIGNATURE)
     return kernel
 
 
@@ -79,12 +115,15 @@ class Controller(ABC):
         Layout of the state vector (for inspection and tests).
     default_sample_time_s : float
         Controller sample time T_s used when the scenario does not set one.
+    lane_kernel : numba dispatcher or None
+        The optional block form of :meth:`kernel` (module docstring).
     """
 
     name: ClassVar[str] = ""
     signals: ClassVar[tuple[SignalSpec, ...]] = ()
     state_names: ClassVar[tuple[str, ...]] = ()
     default_sample_time_s: ClassVar[float] = 2e-4
+    lane_kernel: ClassVar = None
 
     @staticmethod
     @abstractmethod

@@ -34,7 +34,8 @@ from typing import ClassVar
 import numba as nb
 import numpy as np
 
-from ehadata.controllers.base import Controller, non_negative, positive
+from ehadata import vecmath as vm
+from ehadata.controllers.base import LANE_KERNEL_SIGNATURE, Controller, non_negative, positive
 from ehadata.errors import bad_value
 from ehadata.result import SignalSpec
 
@@ -185,97 +186,118 @@ class _Ch4Base(Controller):
         return s
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=True, inline="always", error_model="numpy")
 def wb(pa, ps, x3, sign):
     """w_b(x3, u) = p_a sqrt(P_s - x3 sgn(u)) (3.6), guarded at zero."""
     arg = ps - x3 if sign >= 0.0 else ps + x3
     return pa * math.sqrt(arg) if arg > 1.0 else pa
 
 
-@nb.njit(cache=True, inline="always")
-def lie3(p, x2, x3):
+@nb.njit(cache=True, inline="always", error_model="numpy")
+def lie3(p, lane, x2, x3):
     """L^3_phi xi = ((B/m)^2 - w_a p_b) x2 - w_a (B/m + p_c) x3 (4.7)."""
-    bm = p[C_BM]
-    wa = p[C_WA]
-    return (bm * bm - wa * p[C_PB]) * x2 - wa * (bm + p[C_PC]) * x3
+    bm = p[C_BM, lane]
+    wa = p[C_WA, lane]
+    return (bm * bm - wa * p[C_PB, lane]) * x2 - wa * (bm + p[C_PC, lane]) * x3
 
 
-@nb.njit(cache=True)
-def front_end(t, y, x_true, u_prev, p, s, log):
-    """SOED (or ideal derivatives), TDE and FDTDE; returns ``(psi1, psi2, psi3, delta_hat, L3)``."""
-    ts = p[C_TS]
+@nb.njit(cache=True, inline="always", error_model="numpy")
+def front_end(t, y, u_prev, p, s, log, psi1):
+    """SOED, TDE and FDTDE of every lane (column) of a block; writes ``psi1`` and ``log[0:4]``.
+
+    Afterwards ``s[S_CHI1]``, ``s[S_CHI2]`` hold psi2, psi3, ``log[0]`` delta_hat and
+    ``s[S_L3_PREV]`` the sample's L3. ``p[C_IDEAL]`` is read from the first lane: the
+    ideal-derivative mode runs one lane at a time (:func:`one_lane`, which sets chi from the
+    plant truth first).
+    Every loop runs over the lanes innermost, so the compiler vectorises it.
+    """
+    nl = y.shape[1]
+    if p[C_IDEAL, 0] == 0.0:
+        for l in range(nl):
+            jump = y[0, l] - s[S_YPREV, l]                 # a sensor jump is not motion (soed_reset_speed_m_s)
+            big = s[S_K, l] > 0.0 and abs(jump) > p[C_JUMP, l]
+            s[S_OFF1, l] = s[S_OFF1, l] + jump if big else s[S_OFF1, l]
+            s[S_OFF2, l] = s[S_OFF2, l] + jump if big else s[S_OFF2, l]
+            s[S_OFF3, l] = s[S_OFF3, l] + jump if big else s[S_OFF3, l]
+            psi1[l] = y[0, l] - s[S_OFF3, l]
+        n_max = 0
+        for l in range(nl):
+            n_max = max(n_max, int(p[C_NSUB, l]))
+        for i in range(n_max):
+            for l in range(nl):
+                tau = p[C_TS, l] / p[C_NSUB, l]
+                c0, c1, c2 = s[S_CHI0, l], s[S_CHI1, l], s[S_CHI2, l]
+                d0 = c0 - psi1[l]
+                w0 = -p[C_A1, l] * math.copysign(vm.cbrt(d0 * d0), d0) + c1      # (4.11), |d|^(2/3) sgn d
+                d1 = c1 - w0
+                w1 = -p[C_A2, l] * math.copysign(math.sqrt(abs(d1)), d1) + c2    # RES-6: exponent 1/2
+                d2 = c2 - w1
+                go = i < p[C_NSUB, l]
+                s[S_CHI0, l] = c0 + tau * w0 if go else c0
+                s[S_CHI1, l] = c1 + tau * w1 if go else c1
+                s[S_CHI2, l] = c2 + tau * (-p[C_A3, l] * (1.0 if d2 > 0.0 else (-1.0 if d2 < 0.0 else 0.0))) \
+                    if go else c2
+    for l in range(nl):
+        ts = p[C_TS, l]
+        s[S_YPREV, l] = y[0, l]
+        psi1[l] = y[0, l] - s[S_OFF3, l]
+        g = p[C_BLEED, l]                                  # bleed the jump back in (three lags tau)
+        s[S_OFF3, l] += g * (s[S_OFF2, l] - s[S_OFF3, l])
+        s[S_OFF2, l] += g * (s[S_OFF1, l] - s[S_OFF2, l])
+        s[S_OFF1, l] -= g * s[S_OFF1, l]
+        psi2 = s[S_CHI1, l]
+        psi3 = s[S_CHI2, l]
+        x3 = y[2, l]
+        k = s[S_K, l]
+        wa = p[C_WA, l]
+        phi1 = psi3 + p[C_BM, l] * psi2 - wa * x3
+        L3 = lie3(p, l, psi2, x3)
+        # auxiliary input realised over the last sample (4.9): v_rho = L3 + w_a w_b u
+        v_prev = s[S_L3_PREV, l] + wa * wb(p[C_PA, l], p[C_PS, l], s[S_X3_PREV, l], u_prev[l]) * u_prev[l]
+        # tde_jerk = "pressure" (not the thesis): the rate of phi1 low-passed, plus the hydraulics
+        dphi1 = s[S_DPHI1, l] + min(p[C_BLEND, l] * ts, 1.0) * ((phi1 - s[S_PHI1_PREV, l]) / ts - s[S_DPHI1, l])
+        pressure_jerk = wa * (x3 - s[S_X3_PREV, l]) / ts - p[C_BM, l] * 0.5 * (psi3 + s[S_PSI3_PREV, l]) + dphi1
+        by_pressure = p[C_JERK, l] != 0.0 and k != 0.0
+        s[S_DPHI1, l] = dphi1 if by_pressure else s[S_DPHI1, l]
+        jerk = pressure_jerk if by_pressure else (psi3 - s[S_PSI3_PREV, l]) / ts
+        delta = 0.0 if k == 0.0 else jerk - v_prev         # (4.13)-(4.15)
+        s[S_PSI3_PREV, l] = psi3
+        s[S_PHI1_PREV, l] = phi1
+        s[S_L3_PREV, l] = L3
+        s[S_X3_PREV, l] = x3
+        s[S_K, l] = k + 1.0
+        # FDTDE (4.16) with dwell [DEF-17], armed after the start-up transient [DEF-18]
+        dwell = s[S_DWELL, l] + 1.0 if t >= p[C_ARM, l] and abs(delta) > p[C_MU, l] else 0.0
+        s[S_DWELL, l] = dwell
+        s[S_ALARM, l] = 1.0 if dwell >= p[C_DWELL, l] else s[S_ALARM, l]
+        log[0, l] = delta
+        log[1, l] = s[S_ALARM, l]
+        log[2, l] = psi2
+        log[3, l] = psi3
+
+
+@nb.njit(cache=True, inline="always", error_model="numpy")
+def invert(p, lane, v, L3, x3):
+    """u = (v - L3) / (w_a w_b(x3, sgn(v - L3))) (4.27) with RES-5."""
+    num = v - L3
+    return num / (p[C_WA, lane] * wb(p[C_PA, lane], p[C_PS, lane], x3, num))
+
+
+@nb.njit(cache=True, inline="always", error_model="numpy")
+def one_lane(kernel, t, y, ref, x_true, u_prev, p, s, log):
+    """Run a lane kernel on one run's vectors (the scalar controller contract).
+
+    The ideal-derivative mode takes chi from the plant truth here, before the kernel.
+    """
     if p[C_IDEAL] != 0.0:
         s[S_CHI0] = y[0]
         s[S_CHI1] = x_true[1]
         s[S_CHI2] = x_true[3]
-    else:
-        n = int(p[C_NSUB])
-        tau = ts / n
-        a1, a2, a3 = p[C_A1], p[C_A2], p[C_A3]
-        c0, c1, c2 = s[S_CHI0], s[S_CHI1], s[S_CHI2]
-        jump = y[0] - s[S_YPREV]                     # a sensor jump is not motion (soed_reset_speed_m_s)
-        if s[S_K] > 0.0 and abs(jump) > p[C_JUMP]:
-            s[S_OFF1] += jump
-            s[S_OFF2] += jump
-            s[S_OFF3] += jump
-        y0 = y[0] - s[S_OFF3]
-        for _ in range(n):
-            d0 = c0 - y0
-            w0 = -a1 * math.copysign(np.cbrt(d0 * d0), d0) + c1          # (4.11), |d|^(2/3) sgn d
-            d1 = c1 - w0
-            w1 = -a2 * math.copysign(math.sqrt(abs(d1)), d1) + c2          # RES-6: exponent 1/2
-            d2 = c2 - w1
-            c0 += tau * w0
-            c1 += tau * w1
-            c2 += tau * (-a3 * (1.0 if d2 > 0.0 else (-1.0 if d2 < 0.0 else 0.0)))
-        s[S_CHI0], s[S_CHI1], s[S_CHI2] = c0, c1, c2
-    s[S_YPREV] = y[0]
-    psi1 = y[0] - s[S_OFF3]
-    g = p[C_BLEED]                                       # bleed the jump back in (three lags tau)
-    s[S_OFF3] += g * (s[S_OFF2] - s[S_OFF3])
-    s[S_OFF2] += g * (s[S_OFF1] - s[S_OFF2])
-    s[S_OFF1] -= g * s[S_OFF1]
-    psi2 = s[S_CHI1]
-    psi3 = s[S_CHI2]
-    x3 = y[2]
-    k = s[S_K]
-    phi1 = psi3 + p[C_BM] * psi2 - p[C_WA] * x3
-    L3 = lie3(p, psi2, x3)
-    if k == 0.0:
-        delta = 0.0
-    else:
-        # auxiliary input realised over the last sample (4.9): v_rho = L3 + w_a w_b u
-        v_prev = s[S_L3_PREV] + p[C_WA] * wb(p[C_PA], p[C_PS], s[S_X3_PREV], u_prev) * u_prev
-        if p[C_JERK] != 0.0:                            # tde_jerk = "pressure" (not the thesis)
-            s[S_DPHI1] += min(p[C_BLEND] * ts, 1.0) * ((phi1 - s[S_PHI1_PREV]) / ts - s[S_DPHI1])
-            jerk = p[C_WA] * (x3 - s[S_X3_PREV]) / ts - p[C_BM] * 0.5 * (psi3 + s[S_PSI3_PREV]) + s[S_DPHI1]
-        else:
-            jerk = (psi3 - s[S_PSI3_PREV]) / ts
-        delta = jerk - v_prev                      # (4.13)-(4.15)
-    s[S_PSI3_PREV] = psi3
-    s[S_PHI1_PREV] = phi1
-    s[S_L3_PREV] = L3
-    s[S_X3_PREV] = x3
-    s[S_K] = k + 1.0
-    # FDTDE (4.16) with dwell [DEF-17], armed after the start-up transient [DEF-18]
-    if t >= p[C_ARM] and abs(delta) > p[C_MU]:
-        s[S_DWELL] += 1.0
-    else:
-        s[S_DWELL] = 0.0
-    if s[S_DWELL] >= p[C_DWELL]:
-        s[S_ALARM] = 1.0
-    log[0] = delta
-    log[1] = s[S_ALARM]
-    log[2] = psi2
-    log[3] = psi3
-    return psi1, psi2, psi3, delta, L3
-
-
-@nb.njit(cache=True, inline="always")
-def invert(p, v, L3, x3):
-    """u = (v - L3) / (w_a w_b(x3, sgn(v - L3))) (4.27) with RES-5."""
-    num = v - L3
-    return num / (p[C_WA] * wb(p[C_PA], p[C_PS], x3, num))
+    u = np.empty(2)
+    u[1] = u_prev
+    kernel(t, y.reshape((3, 1)), ref.reshape((4, 1)), u[1:], p.reshape((p.size, 1)), s.reshape((s.size, 1)),
+           log.reshape((log.size, 1)), u[:1])
+    return u[0]
 
 
 # ----------------------------------------------------------------------------- proposed
@@ -283,25 +305,35 @@ P_K0, P_K1, P_K2, P_KS, P_GAMMA, P_EPS, P_EPSD, P_ETAMAX, P_DMAX = range(N_COMMO
 S_I, S_ETA = N_COMMON_S, N_COMMON_S + 1
 
 
-@nb.njit(cache=True)
+@nb.njit(LANE_KERNEL_SIGNATURE, cache=True, error_model="numpy")
+def _proposed_lanes(t, y, ref, u_prev, p, s, log, u):
+    psi1 = np.empty(y.shape[1])
+    front_end(t, y, u_prev, p, s, log, psi1)
+    for l in range(y.shape[1]):
+        ts = p[C_TS, l]
+        psi2 = s[S_CHI1, l]
+        psi3 = s[S_CHI2, l]
+        e1 = ref[0, l] - psi1[l]                             # (4.17)
+        e2 = ref[1, l] - psi2
+        e3 = ref[2, l] - psi3
+        s[S_I, l] += ts * e1
+        k0, k1, k2 = p[P_K0, l], p[P_K1, l], p[P_K2, l]
+        surf = k0 * s[S_I, l] + k1 * e1 + k2 * e2 + e3       # (4.19), RES-8
+        eta = s[S_ETA, l]
+        eta = min(eta + ts * abs(surf) / p[P_GAMMA, l], p[P_ETAMAX, l]) if abs(surf) > p[P_EPSD, l] else eta
+        s[S_ETA, l] = eta                                    # (4.26), (4.31), projection
+        sat = min(max(surf / p[P_EPS, l], -1.0), 1.0)        # (4.30)
+        delta = min(max(log[0, l], -p[P_DMAX, l]), p[P_DMAX, l])   # bounded TDE
+        v = ref[3, l] + k0 * e1 + k1 * e2 + k2 * e3 + p[P_KS, l] * surf + eta * sat - delta  # (4.23)-(4.25), RES-9
+        log[4, l] = surf
+        log[5, l] = eta
+        log[6, l] = v
+        u[l] = invert(p, l, v, s[S_L3_PREV, l], y[2, l])
+
+
+@nb.njit(cache=True, error_model="numpy")
 def _proposed_kernel(t, y, ref, x_true, u_prev, p, s, log):
-    psi1, psi2, psi3, delta, L3 = front_end(t, y, x_true, u_prev, p, s, log)
-    ts = p[C_TS]
-    e1 = ref[0] - psi1                                     # (4.17)
-    e2 = ref[1] - psi2
-    e3 = ref[2] - psi3
-    s[S_I] += ts * e1
-    k0, k1, k2 = p[P_K0], p[P_K1], p[P_K2]
-    surf = k0 * s[S_I] + k1 * e1 + k2 * e2 + e3           # (4.19), RES-8
-    if abs(surf) > p[P_EPSD]:
-        s[S_ETA] = min(s[S_ETA] + ts * abs(surf) / p[P_GAMMA], p[P_ETAMAX])   # (4.26), (4.31), projection
-    sat = min(max(surf / p[P_EPS], -1.0), 1.0)            # (4.30)
-    delta = min(max(delta, -p[P_DMAX]), p[P_DMAX])       # bounded TDE
-    v = ref[3] + k0 * e1 + k1 * e2 + k2 * e3 + p[P_KS] * surf + s[S_ETA] * sat - delta   # (4.23)-(4.25), RES-9
-    log[4] = surf
-    log[5] = s[S_ETA]
-    log[6] = v
-    return invert(p, v, L3, y[2])
+    return one_lane(_proposed_lanes, t, y, ref, x_true, u_prev, p, s, log)
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -349,6 +381,7 @@ class Ch4Proposed(_Ch4Base):
                                               "k", "dwell", "alarm", "phi1_prev", "dphi1", "jump_offset1", "jump_offset2", "jump_offset",
                                               "y_prev", "integral", "eta_hat")
     kernel = staticmethod(_proposed_kernel)
+    lane_kernel = staticmethod(_proposed_lanes)
 
     def _check_gains(self) -> None:
         for name in ("bandwidth_rad_s", "adaptation_gamma", "boundary_layer_m_s2"):
@@ -375,15 +408,22 @@ PID_KP, PID_KI, PID_KD = range(N_COMMON_P, N_COMMON_P + 3)
 S_INT, S_EPREV = N_COMMON_S, N_COMMON_S + 1
 
 
-@nb.njit(cache=True)
+@nb.njit(LANE_KERNEL_SIGNATURE, cache=True, error_model="numpy")
+def _pid_lanes(t, y, ref, u_prev, p, s, log, u):
+    psi1 = np.empty(y.shape[1])
+    front_end(t, y, u_prev, p, s, log, psi1)               # FDTDE monitor only
+    for l in range(y.shape[1]):
+        ts = p[C_TS, l]
+        e = ref[0, l] - y[0, l]
+        s[S_INT, l] += ts * e
+        de = 0.0 if s[S_K, l] <= 1.0 else (e - s[S_EPREV, l]) / ts   # backward difference
+        s[S_EPREV, l] = e
+        u[l] = p[PID_KP, l] * e + p[PID_KI, l] * s[S_INT, l] + p[PID_KD, l] * de
+
+
+@nb.njit(cache=True, error_model="numpy")
 def _pid_kernel(t, y, ref, x_true, u_prev, p, s, log):
-    front_end(t, y, x_true, u_prev, p, s, log)             # FDTDE monitor only
-    ts = p[C_TS]
-    e = ref[0] - y[0]
-    s[S_INT] += ts * e
-    de = 0.0 if s[S_K] <= 1.0 else (e - s[S_EPREV]) / ts   # backward difference
-    s[S_EPREV] = e
-    return p[PID_KP] * e + p[PID_KI] * s[S_INT] + p[PID_KD] * de
+    return one_lane(_pid_lanes, t, y, ref, x_true, u_prev, p, s, log)
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -406,6 +446,7 @@ class Ch4Pid(_Ch4Base):
                                               "k", "dwell", "alarm", "phi1_prev", "dphi1", "jump_offset1", "jump_offset2", "jump_offset",
                                               "y_prev", "integral", "e_prev")
     kernel = staticmethod(_pid_kernel)
+    lane_kernel = staticmethod(_pid_lanes)
 
     def _check_gains(self) -> None:
         for name in ("kp_v_m", "ki_v_m_s", "kd_v_s_m"):
@@ -423,19 +464,28 @@ class Ch4Pid(_Ch4Base):
 B_K1, B_K2, B_K3 = range(N_COMMON_P, N_COMMON_P + 3)
 
 
-@nb.njit(cache=True)
+@nb.njit(LANE_KERNEL_SIGNATURE, cache=True, error_model="numpy")
+def _bctde_lanes(t, y, ref, u_prev, p, s, log, u):
+    psi1 = np.empty(y.shape[1])
+    front_end(t, y, u_prev, p, s, log, psi1)
+    for l in range(y.shape[1]):
+        psi2 = s[S_CHI1, l]
+        psi3 = s[S_CHI2, l]
+        kb1, kb2, kb3 = p[B_K1, l], p[B_K2, l], p[B_K3, l]
+        z1 = psi1[l] - ref[0, l]
+        a1 = ref[1, l] - kb1 * z1
+        z2 = psi2 - a1
+        a1dot = ref[2, l] - kb1 * (psi2 - ref[1, l])
+        a2 = a1dot - kb2 * z2 - z1
+        z3 = psi3 - a2
+        a2dot = ref[3, l] - kb1 * (psi3 - ref[2, l]) - kb2 * (psi3 - a1dot) - (psi2 - ref[1, l])
+        v = a2dot - kb3 * z3 - z2 - log[0, l]
+        u[l] = invert(p, l, v, s[S_L3_PREV, l], y[2, l])
+
+
+@nb.njit(cache=True, error_model="numpy")
 def _bctde_kernel(t, y, ref, x_true, u_prev, p, s, log):
-    psi1, psi2, psi3, delta, L3 = front_end(t, y, x_true, u_prev, p, s, log)
-    kb1, kb2, kb3 = p[B_K1], p[B_K2], p[B_K3]
-    z1 = psi1 - ref[0]
-    a1 = ref[1] - kb1 * z1
-    z2 = psi2 - a1
-    a1dot = ref[2] - kb1 * (psi2 - ref[1])
-    a2 = a1dot - kb2 * z2 - z1
-    z3 = psi3 - a2
-    a2dot = ref[3] - kb1 * (psi3 - ref[2]) - kb2 * (psi3 - a1dot) - (psi2 - ref[1])
-    v = a2dot - kb3 * z3 - z2 - delta
-    return invert(p, v, L3, y[2])
+    return one_lane(_bctde_lanes, t, y, ref, x_true, u_prev, p, s, log)
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -458,6 +508,7 @@ class Ch4Bctde(_Ch4Base):
                                               "k", "dwell", "alarm", "phi1_prev", "dphi1", "jump_offset1", "jump_offset2", "jump_offset",
                                               "y_prev")
     kernel = staticmethod(_bctde_kernel)
+    lane_kernel = staticmethod(_bctde_lanes)
 
     def _check_gains(self) -> None:
         for name in ("kb1_per_s", "kb2_per_s", "kb3_per_s"):
