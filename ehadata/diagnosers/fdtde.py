@@ -152,29 +152,30 @@ class FdtdeStored(Diagnoser):
         return _estimate_leakage(self, runs, runs.signal(RESIDUAL).astype(np.float64), None)
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def _replay(params, y0, ypos, ypres, u, out):
-    """Run the ch4 front end (SOED + TDE) over every run; ``out`` gets delta_hat."""
+    """Run the ch4 front end (SOED + TDE) over every run, the runs in lock-step (the front end
+    is vectorised across them); ``out`` gets delta_hat, NaN from a run's first missing sample."""
     n_runs, n_t = ypos.shape
-    y = np.zeros(3)
-    xt = np.zeros(4)
-    log = np.zeros(4)
+    p = np.ascontiguousarray(params.T)
+    s = np.zeros((N_COMMON_S, n_runs))
+    y = np.zeros((3, n_runs))
+    log = np.zeros((4, n_runs))
+    psi1 = np.empty(n_runs)
+    u_prev = np.zeros(n_runs)
+    dead = np.zeros(n_runs, dtype=np.bool_)
     for r in range(n_runs):
-        p = params[r]
-        s = np.zeros(N_COMMON_S)
-        s[S_CHI0] = y0[r, 0]
-        s[S_X3_PREV] = y0[r, 1]
-        dead = False
-        for k in range(n_t):
-            if dead or ypos[r, k] != ypos[r, k] or ypres[r, k] != ypres[r, k]:
-                dead = True
-                out[r, k] = np.nan
-                continue
-            y[0] = ypos[r, k]
-            y[2] = ypres[r, k]
-            u_prev = u[r, k - 1] if k > 0 else 0.0
-            front_end(0.0, y, xt, u_prev, p, s, log)
-            out[r, k] = log[0]
+        s[S_CHI0, r] = y0[r, 0]
+        s[S_X3_PREV, r] = y0[r, 1]
+    for k in range(n_t):
+        for r in range(n_runs):
+            dead[r] = dead[r] or ypos[r, k] != ypos[r, k] or ypres[r, k] != ypres[r, k]
+            y[0, r] = 0.0 if dead[r] else ypos[r, k]
+            y[2, r] = 0.0 if dead[r] else ypres[r, k]
+            u_prev[r] = u[r, k - 1] if k > 0 else 0.0
+        front_end(0.0, y, u_prev, p, s, log, psi1)
+        for r in range(n_runs):
+            out[r, k] = np.nan if dead[r] else log[0, r]
 
 
 class FdtdeReplay(Diagnoser):

@@ -1,0 +1,98 @@
+"""The lock-step simulator: lane kernels against scalar kernels, blocks against single runs."""
+
+from dataclasses import dataclass
+
+import numpy as np
+import pytest
+
+from ehadata.controllers.ch4 import Ch4Bctde, Ch4Pid, Ch4Proposed
+from ehadata.params import PlantParameters
+from ehadata.scenario import scenario_from_dict
+from ehadata.simulation import BLOCK, simulate
+
+
+@dataclass(frozen=True, kw_only=True)
+class _ScalarProposed(Ch4Proposed):
+    """The proposed law without its lane kernel: the simulator must fall back to the scalar kernel."""
+    lane_kernel = None
+
+
+@dataclass(frozen=True, kw_only=True)
+class _ScalarPid(Ch4Pid):
+    lane_kernel = None
+
+
+@dataclass(frozen=True, kw_only=True)
+class _ScalarBctde(Ch4Bctde):
+    lane_kernel = None
+
+
+def _runs(controller, n, duration_s=0.6):
+    """``n`` runs that differ in faults (with onsets inside samples), noise seeds and loads."""
+    out = []
+    for i in range(n):
+        d = {"duration_s": duration_s, "controller": controller, "disturbance": "light" if i % 3 else "heavy",
+             "reference": "ch4", "sensors": "realistic" if i % 2 else "ideal", "seed": 100 + i}
+        if i % 4 == 1:
+            d["faults"] = [{"kind": "leakage", "ct0": 2e-8 * (1 + i % 5), "alpha_per_s": 10.0 + i,
+                            "onset_s": 0.1 + 0.00013 * i}]
+        elif i % 4 == 2:
+            d["faults"] = [{"kind": "sensor_position", "theta": {"kind": "step", "offset": 2e-3},
+                            "onset_s": 0.2 + 0.00007 * i},
+                           {"kind": "loe", "nu_final": 0.6, "ramp_s": 0.1, "onset_s": 0.3, "end_s": 0.45}]
+        elif i % 4 == 3:
+            d["faults"] = [{"kind": "valve_bias", "bias_v": 0.05, "onset_s": 0.25}]
+        out.append(scenario_from_dict(d))
+    return out
+
+
+def _with(controller_obj, scenarios):
+    from dataclasses import replace
+    return [replace(sc, controller=controller_obj) for sc in scenarios]
+
+
+@pytest.mark.parametrize("lanes, scalar", [(Ch4Proposed, _ScalarProposed), (Ch4Pid, _ScalarPid),
+                                           (Ch4Bctde, _ScalarBctde)])
+def test_lane_kernel_gives_the_bits_of_the_scalar_kernel(lanes, scalar):
+    base = _runs("ch4-proposed", 6)
+    fast = simulate(_with(lanes(), base))
+    slow = simulate(_with(scalar(), base))
+    assert lanes.lane_kernel is not None and scalar.lane_kernel is None
+    for name, arr in fast.signals.items():
+        assert np.array_equal(arr, slow.signals[name], equal_nan=True), name
+    # not vacuous: the runs differ and the fault runs move the residual
+    assert not np.array_equal(fast["position_m"][0], fast["position_m"][1])
+
+
+def test_batch_across_block_boundaries_equals_runs_one_by_one():
+    scs = _runs("ch4-proposed", BLOCK + 5, duration_s=0.5)
+    batch = simulate(scs)
+    for i in (0, 1, 2, BLOCK - 1, BLOCK, BLOCK + 4):
+        solo = simulate(scs[i])
+        for name, arr in batch.signals.items():
+            assert np.array_equal(arr[i], solo.signals[name][0], equal_nan=True), (i, name)
+
+
+def test_controller_step_is_the_lane_kernel_on_one_column():
+    """Controller.step (the scalar kernel, run by run) against one lane-kernel call on a block."""
+    ctrl = Ch4Proposed()
+    rng = np.random.default_rng(4)
+    n = 9
+    p = ctrl.parameters(PlantParameters(), 2e-4)
+    params = np.tile(p, (n, 1))
+    state = np.tile(ctrl.initial_state(np.array([0.0, 0.0, 1e5]), np.zeros(4), p), (n, 1))
+    state[:, 6] = 5.0                                   # past the first sample: the TDE is on
+    state[:, :3] = rng.normal(size=(n, 3)) * [1e-3, 1e-2, 1.0]
+    y = rng.normal(size=(n, 3)) * [1e-3, 1e-2, 1e5]
+    ref = rng.normal(size=(n, 4)) * 1e-2
+    u_prev = rng.normal(size=n)
+    u, log, new_state = ctrl.step(1.5, y, ref, np.zeros((n, 4)), u_prev, params, state)
+    s_cols = np.ascontiguousarray(state.T)
+    log_cols = np.zeros((log.shape[1], n))
+    u_cols = np.zeros(n)
+    type(ctrl).lane_kernel(1.5, np.ascontiguousarray(y.T), np.ascontiguousarray(ref.T), u_prev,
+                           np.ascontiguousarray(params.T), s_cols, log_cols, u_cols)
+    assert np.array_equal(u, u_cols)
+    assert np.array_equal(new_state, s_cols.T)
+    assert np.array_equal(log, log_cols.T)
+    assert np.all(np.isfinite(u)) and np.unique(u).size == n
