@@ -247,23 +247,31 @@ def _step_spans(ls, nl, s_i, t, t_end):
 def _fault_values(ls, fts):
     """C_t, nu and zeta_u at every run's step start, midpoint and end (:func:`actuator_faults`
     over the (row, field, run) fault table, the same sums in the same order)."""
-    f = ls.reshape(ls.size)  # flat, so that rows are a constant BLOCK apart and the loops vectorise
+    f = ls.reshape(ls.size)
     nl = fts.shape[2]
-    for c in range(3):
-        for l in range(nl):
+    for l in range(nl):
+        for c in range(3):
             f[(L_F + 3 * c) * BLOCK + l] = 0.0
             f[(L_F + 3 * c + 1) * BLOCK + l] = 1.0
             f[(L_F + 3 * c + 2) * BLOCK + l] = 0.0
     for i in range(fts.shape[0]):
-        for c in range(3):
-            for l in range(nl):
-                tc = f[(L_TC) * BLOCK + l]
-                ta = tc if c == 0 else (f[(L_TM) * BLOCK + l] if c == 1 else tc + f[(L_H) * BLOCK + l])
-                fc, fn, fz = fault_row(ta, f[(L_TM) * BLOCK + l], fts[i, FT_KIND, l], fts[i, FT_ONSET, l],
-                                       fts[i, FT_END, l], fts[i, FT_P0, l], fts[i, FT_P0 + 1, l])
-                f[(L_F + 3 * c) * BLOCK + l] += fc
-                f[(L_F + 3 * c + 1) * BLOCK + l] *= fn
-                f[(L_F + 3 * c + 2) * BLOCK + l] += fz
+        for l in range(nl):
+            tc = f[L_TC * BLOCK + l]
+            tm = f[L_TM * BLOCK + l]
+            kind, onset, end, a, b = (fts[i, FT_KIND, l], fts[i, FT_ONSET, l], fts[i, FT_END, l], fts[i, FT_P0, l],
+                                      fts[i, FT_P0 + 1, l])
+            c0, n0, z0 = fault_row(tc, tm, kind, onset, end, a, b)
+            cm, nm, zm = fault_row(tm, tm, kind, onset, end, a, b)
+            c1, n1, z1 = fault_row(tc + f[L_H * BLOCK + l], tm, kind, onset, end, a, b)
+            f[L_F * BLOCK + l] += c0
+            f[(L_F + 1) * BLOCK + l] *= n0
+            f[(L_F + 2) * BLOCK + l] += z0
+            f[(L_F + 3) * BLOCK + l] += cm
+            f[(L_F + 4) * BLOCK + l] *= nm
+            f[(L_F + 5) * BLOCK + l] += zm
+            f[(L_F + 6) * BLOCK + l] += c1
+            f[(L_F + 7) * BLOCK + l] *= n1
+            f[(L_F + 8) * BLOCK + l] += z1
 
 
 @nb.njit(cache=True, error_model="numpy")
@@ -321,11 +329,84 @@ def _columns(a, b0, b1):
     return out
 
 
+@nb.njit(cache=True, error_model="numpy")
+def _measure(ls, y):
+    """The true states of every run of a block into ``y`` (3, run); the simulator then adds the
+    sensor faults and :func:`_noise_and_quantise` (6.2)."""
+    f = ls.reshape(ls.size)
+    nl = y.shape[1]
+    for c in range(3):
+        for l in range(nl):
+            y[c, l] = f[(L_X1 + c) * BLOCK + l]
+
+
+@nb.njit(cache=True, error_model="numpy")
+def _noise_and_quantise(y, rng, sp):
+    """Add each channel's seeded Gaussian noise and quantise, every run of a block at once;
+    ``sp`` is the (field, run) sensor array and a run draws its normals in channel order from
+    its own stream."""
+    nl = y.shape[1]
+    for c in range(3):
+        for l in range(nl):
+            sigma = sp[c, l]
+            state, z = _normal(rng[l])
+            rng[l] = state if sigma > 0.0 else rng[l]
+            y[c, l] = y[c, l] + sigma * z if sigma > 0.0 else y[c, l]
+    for c in range(3):
+        for l in range(nl):
+            qz = sp[3 + c, l]
+            y[c, l] = qz * math.floor(y[c, l] / qz + 0.5) if qz > 0.0 else y[c, l]
+
+
+@nb.njit(cache=True, error_model="numpy")
+def _plan_steps(ls, fts, dp, rot, t, t_end, ts, n_sub, n_sub_leak):
+    """Every run's number and length of plant steps over [t, t_end): finer steps where a
+    leakage (fault or disturbance) is present anywhere in the sample. Returns the maximum."""
+    f = ls.reshape(ls.size)
+    nl = dp.shape[1]
+    for l in range(nl):
+        f[L_N * BLOCK + l] = 1.0 if dp[DP_LEAK, l] != 0.0 and t_end > dp[DP_LEAK_START, l] else 0.0
+    for i in range(fts.shape[0]):
+        for l in range(nl):
+            leak = fts[i, FT_KIND, l] == KIND_LEAKAGE and t_end > fts[i, FT_ONSET, l] and t < fts[i, FT_END, l]
+            f[L_N * BLOCK + l] = 1.0 if leak else f[L_N * BLOCK + l]
+    n_max = 0.0
+    for l in range(nl):
+        fine = f[L_N * BLOCK + l] != 0.0
+        n = float(n_sub_leak) if fine else float(n_sub)
+        regular = n == n_sub
+        f[L_N * BLOCK + l] = n
+        f[L_HK * BLOCK + l] = ts / n
+        f[L_RSL * BLOCK + l] = rot[0, l] if regular else rot[4, l]
+        f[L_RCL * BLOCK + l] = rot[1, l] if regular else rot[5, l]
+        f[L_RSQ * BLOCK + l] = rot[2, l] if regular else rot[6, l]
+        f[L_RCQ * BLOCK + l] = rot[3, l] if regular else rot[7, l]
+        n_max = max(n_max, n)
+    return int(n_max)
+
+
+@nb.njit(cache=True, error_model="numpy")
+def _divergence(ls, pp, u_prev, p_limit_factor, y_limit, reason):
+    """Every run's divergence code after a sample: 1 non-finite, 2 pressure, 3 position, 0 none."""
+    f = ls.reshape(ls.size)
+    nl = pp.shape[1]
+    any_ = 0
+    for l in range(nl):
+        x1, x2, x3 = f[L_X1 * BLOCK + l], f[L_X2 * BLOCK + l], f[L_X3 * BLOCK + l]
+        finite = math.isfinite(x1) and math.isfinite(x2) and math.isfinite(x3) and u_prev[l] == u_prev[l]
+        code = 0 if finite else 1
+        code = 2 if code == 0 and abs(x3) > p_limit_factor * pp[PP_PS, l] else code
+        code = 3 if code == 0 and abs(x1) > y_limit else code
+        reason[l] = code
+        any_ = max(any_, code)
+    return any_
+
+
 @nb.njit(_SIMULATE_SIGNATURE, cache=True, error_model="numpy")
-def _simulate_batch(kernel, lane_kernel, use_lanes, pp_all, dp_all, ft_all, nf_all, ev_all, sp_all, rp_all, cp_all, cs_all,
-                    x0_all, seeds, n_samples, ts, n_sub, n_sub_leak, rec_every, u_max, p_limit_factor, y_limit,
-                    need_truth, x_rec_all, y_rec_all, u_rec_all, r_rec_all, mag_rec_all, act_rec_all, log_rec_all,
-                    status, div_t, div_reason):
+def _simulate_batch(kernel, lane_kernel, use_lanes, pp_all, dp_all, ft_all, nf_all, ev_all, sp_all, rp_all, cp_all,
+                    cs_all, x0_all, seeds, n_samples, ts, n_sub, n_sub_leak, rec_every, u_max, p_limit_factor,
+                    y_limit, need_truth, x_rec_all, y_rec_all, u_rec_all, r_rec_all, mag_rec_all, act_rec_all,
+                    log_rec_all, status, div_t, div_reason):
     """Simulate every run of the batch, in blocks of :data:`BLOCK` runs advanced in lock-step:
     measurement, control (the lane kernel on the whole block when ``use_lanes``, else the
     scalar kernel run by run) and the held-command plant integration, sample by sample. Each
@@ -340,16 +421,17 @@ def _simulate_batch(kernel, lane_kernel, use_lanes, pp_all, dp_all, ft_all, nf_a
         nl = b1 - b0
         pp = _columns(pp_all, b0, b1)
         dp = _columns(dp_all, b0, b1)
+        sp = _columns(sp_all, b0, b1)
         # the fault tables as (row, field, run) for the vectorised fault evaluation
         fts = np.empty((n_ft, 5, nl))
         for i in range(n_ft):
             for l in range(nl):
                 for c in range(5):
                     fts[i, c, l] = ft_all[b0 + l, i, c]
-        cs = cs_all[b0:b1].copy()
-        # the lane kernel's (field, run) views of the same things
+        # the lane kernel's (field, run) parameters and state; the scalar kernel's rows
         cp_l = _columns(cp_all, b0, b1) if use_lanes else np.empty((0, 0))
         cs_l = _columns(cs_all, b0, b1) if use_lanes else np.empty((0, 0))
+        cs = cs_all[b0:b1].copy()
         log_l = np.zeros((max(n_log, 1), nl))
         y_l = np.empty((3, nl))
         ref_l = np.empty((4, nl))
@@ -363,23 +445,32 @@ def _simulate_batch(kernel, lane_kernel, use_lanes, pp_all, dp_all, ft_all, nf_a
         rng = seeds[b0:b1].copy()
         q = np.zeros(nl, dtype=np.int64)
         active = np.ones(nl, dtype=np.bool_)
+        reason = np.zeros(nl, dtype=np.int64)
+        next_ev = np.empty(nl)           # each run's first event after the current sample's start
         has_sensor = np.zeros(nl, dtype=np.bool_)
-        has_noise = np.zeros(nl, dtype=np.bool_)
         rot = np.empty((8, nl))          # half-step rotations of the forcing, regular and leakage step
         u_prev = np.zeros(nl)
         shared_ref = True
+        noisy = False
+        any_sensor = False
+        any_actuator = False
         for l in range(nl):
             r = b0 + l
             ls[L_X1, l], ls[L_X2, l], ls[L_X3, l] = x0_all[r, 0], x0_all[r, 1], x0_all[r, 2]
-            ls[L_CWL, l] = 1.0
-            ls[L_CWQ, l] = 1.0
+            while q[l] < n_ev and ev_all[r, q[l]] <= 0.0:
+                q[l] += 1
+            next_ev[l] = ev_all[r, q[l]] if q[l] < n_ev else np.inf
             status[r] = 0
             div_t[r] = np.nan
             div_reason[r] = 0
-            has_noise[l] = sp_all[r, 0] > 0.0 or sp_all[r, 1] > 0.0 or sp_all[r, 2] > 0.0
+            for c in range(6):
+                noisy = noisy or sp[c, l] > 0.0
             for i in range(nf_all[r]):
                 if ft_all[r, i, FT_KIND] == KIND_SENSOR:
                     has_sensor[l] = True
+                    any_sensor = True
+                else:
+                    any_actuator = True
             for j in range(2):
                 hj = ts / (n_sub if j == 0 else n_sub_leak)
                 rot[4 * j, l] = math.sin(0.5 * dp[DP_FW, l] * hj)
@@ -389,6 +480,8 @@ def _simulate_batch(kernel, lane_kernel, use_lanes, pp_all, dp_all, ft_all, nf_a
             for c in range(rp_all.shape[1]):
                 if rp_all[r, c] != rp_all[b0, c]:
                     shared_ref = False
+        if not any_actuator:
+            _fault_values(ls, fts[:0])   # the fault-free values, once
         n_active = nl
         for k in range(n_samples):
             if n_active == 0:
@@ -398,138 +491,120 @@ def _simulate_batch(kernel, lane_kernel, use_lanes, pp_all, dp_all, ft_all, nf_a
             recording = k % rec_every == 0
             jrec = k // rec_every
             # -- 1. measurement (6.2): y = Q(x + f_s + noise)
-            for l in range(nl):
-                y[l, 0] = ls[L_X1, l]
-                y[l, 1] = ls[L_X2, l]
-                y[l, 2] = ls[L_X3, l]
-            for l in range(nl):
-                r = b0 + l
-                if has_sensor[l]:
-                    for i in range(nf_all[r]):
-                        if ft_all[r, i, FT_KIND] == KIND_SENSOR:
-                            y[l, int(ft_all[r, i, FT_P0])] += sf[l, i]
-                if has_noise[l]:
-                    for c in range(3):
-                        if sp_all[r, c] > 0.0:
-                            rng[l], z = _normal(rng[l])
-                            y[l, c] += sp_all[r, c] * z
-                for c in range(3):
-                    qz = sp_all[r, 3 + c]
-                    if qz > 0.0:
-                        y[l, c] = qz * math.floor(y[l, c] / qz + 0.5)
+            _measure(ls, y_l)
+            if any_sensor:
+                for l in range(nl):
+                    if has_sensor[l]:
+                        r = b0 + l
+                        for i in range(nf_all[r]):
+                            if ft_all[r, i, FT_KIND] == KIND_SENSOR:
+                                y_l[int(ft_all[r, i, FT_P0]), l] += sf[l, i]
+            if noisy:
+                _noise_and_quantise(y_l, rng, sp)
             # -- 2. control
             if shared_ref:
                 reference_derivatives(t, rp_all[b0], ref[0])
-            if use_lanes:
+                for c in range(4):
+                    for l in range(nl):
+                        ref_l[c, l] = ref[0, c]
+            else:
                 for l in range(nl):
-                    if not shared_ref:
-                        reference_derivatives(t, rp_all[b0 + l], ref[l])
-                    rl = 0 if shared_ref else l
-                    for c in range(3):
-                        y_l[c, l] = y[l, c]
+                    reference_derivatives(t, rp_all[b0 + l], ref[l])
                     for c in range(4):
-                        ref_l[c, l] = ref[rl, c]
+                        ref_l[c, l] = ref[l, c]
+            if use_lanes:
                 lane_kernel(t, y_l, ref_l, u_prev, cp_l, cs_l, log_l, u_l)
-            for l in range(nl):
-                if not active[l]:
-                    continue
-                r = b0 + l
-                rl = 0 if shared_ref else l
-                if use_lanes:
-                    u = u_l[l]
-                    for c in range(n_log):
-                        log[l, c] = log_l[c, l]
-                else:
-                    if not shared_ref:
-                        reference_derivatives(t, rp_all[r], ref[l])
-                    xt[l, 0] = ls[L_X1, l]
-                    xt[l, 1] = ls[L_X2, l]
-                    xt[l, 2] = ls[L_X3, l]
+            else:
+                for l in range(nl):
+                    if not active[l]:
+                        continue
+                    r = b0 + l
+                    for c in range(3):
+                        y[l, c] = y_l[c, l]
+                        xt[l, c] = ls[L_X1 + c, l]
                     if need_truth:
                         tm0 = t + 0.25 * ts / n_sub_max
                         ct0, nu0, z0 = actuator_faults(t, tm0, ft_all[r], nf_all[r])
                         dv = disturbance_column(dp, l)
                         on0, lk0 = segment_switches(tm0, dv)
                         fe, ql = forcing(t, dv) if on0 else (0.0, 0.0)
-                        xt[l, 3] = plant_rhs(ls[L_X1, l], ls[L_X2, l], ls[L_X3, l], u_prev[l], plant_column(pp, l), dv,
-                                             ct0 + lk0, nu0, z0, on0, fe, ql)[1]
-                    u = kernel(t, y[l], ref[rl], xt[l], u_prev[l], cp_all[r], cs[l], log[l])
-                u_prev[l] = u if u != u else min(max(u, -u_max), u_max)
-                if recording:
-                    x_rec_all[r, jrec, 0] = ls[L_X1, l]
-                    x_rec_all[r, jrec, 1] = ls[L_X2, l]
-                    x_rec_all[r, jrec, 2] = ls[L_X3, l]
-                    for c in range(3):
-                        y_rec_all[r, jrec, c] = y[l, c]
-                    u_rec_all[r, jrec] = u_prev[l]
-                    r_rec_all[r, jrec] = ref[rl, 0]
+                        xt[l, 3] = plant_rhs(ls[L_X1, l], ls[L_X2, l], ls[L_X3, l], u_prev[l], plant_column(pp, l),
+                                             dv, ct0 + lk0, nu0, z0, on0, fe, ql)[1]
+                    u_l[l] = kernel(t, y[l], ref[0 if shared_ref else l], xt[l], u_prev[l], cp_all[r], cs[l], log[l])
                     for c in range(n_log):
-                        log_rec_all[r, jrec, c] = log[l, c]
+                        log_l[c, l] = log[l, c]
+            for l in range(nl):
+                u = u_l[l]
+                u = u if u != u else min(max(u, -u_max), u_max)
+                u_prev[l] = u if active[l] else u_prev[l]
+                ls[L_U, l] = u_prev[l]
+            if recording:
+                for l in range(nl):
+                    if not active[l]:
+                        continue
+                    r = b0 + l
+                    for c in range(3):
+                        x_rec_all[r, jrec, c] = ls[L_X1 + c, l]
+                        y_rec_all[r, jrec, c] = y_l[c, l]
+                    u_rec_all[r, jrec] = u_prev[l]
+                    r_rec_all[r, jrec] = ref_l[0, l]
+                    for c in range(n_log):
+                        log_rec_all[r, jrec, c] = log_l[c, l]
                     _record_truth(t, ft_all, r, nf_all[r], sf, l, mag_rec_all, act_rec_all, jrec)
             # -- 3. plant over [t, t + ts) with the command held; finer steps under leakage
-            n_max = 0
-            for l in range(nl):
-                r = b0 + l
-                n_step = n_sub_leak if _leak_in(t, t_end, ft_all, r, nf_all[r], dp, l) else n_sub
-                n_max = max(n_max, n_step)
-                h_k = ts / n_step
-                ls[L_N, l] = n_step
-                ls[L_HK, l] = h_k
-                j = 0 if n_step == n_sub else 4
-                ls[L_RSL, l], ls[L_RCL, l], ls[L_RSQ, l], ls[L_RCQ, l] = rot[j, l], rot[j + 1, l], rot[j + 2, l], \
-                    rot[j + 3, l]
-                if k % ANCHOR_EVERY == 0:
+            n_max = _plan_steps(ls, fts, dp, rot, t, t_end, ts, n_sub, n_sub_leak)
+            if k % ANCHOR_EVERY == 0:
+                for l in range(nl):
                     ls[L_SWL, l], ls[L_CWL, l] = math.sin(dp[DP_FW, l] * t), math.cos(dp[DP_FW, l] * t)
                     ls[L_SWQ, l], ls[L_CWQ, l] = math.sin(dp[DP_QW, l] * t), math.cos(dp[DP_QW, l] * t)
-                while q[l] < n_ev and ev_all[r, q[l]] <= t:
-                    q[l] += 1
-                split = q[l] < n_ev and ev_all[r, q[l]] < t_end
+            for l in range(nl):
+                split = next_ev[l] < t_end
                 ls[L_SPLIT, l] = 1.0 if split else 0.0
                 if split and active[l]:
+                    r = b0 + l
                     (ls[L_X1, l], ls[L_X2, l], ls[L_X3, l], q[l], ls[L_SWL, l], ls[L_CWL, l], ls[L_SWQ, l],
                      ls[L_CWQ, l]) = _split_sample(
-                        t, t_end, n_step, h_k, ls[L_X1, l], ls[L_X2, l], ls[L_X3, l], u_prev[l],
-                        plant_column(pp, l), disturbance_column(dp, l),
-                        ft_all[r], nf_all[r], ev_all[r], q[l], sf[l], ls[L_RSL, l], ls[L_RCL, l], ls[L_RSQ, l],
-                        ls[L_RCQ, l], ls[L_SWL, l], ls[L_CWL, l], ls[L_SWQ, l], ls[L_CWQ, l])
-                ls[L_U, l] = u_prev[l]
+                        t, t_end, int(ls[L_N, l]), ls[L_HK, l], ls[L_X1, l], ls[L_X2, l], ls[L_X3, l], u_prev[l],
+                        plant_column(pp, l), disturbance_column(dp, l), ft_all[r], nf_all[r], ev_all[r], q[l],
+                        sf[l], ls[L_RSL, l], ls[L_RCL, l], ls[L_RSQ, l], ls[L_RCQ, l], ls[L_SWL, l], ls[L_CWL, l],
+                        ls[L_SWQ, l], ls[L_CWQ, l])
+                if next_ev[l] <= t_end:          # the next event after this sample
+                    r = b0 + l
+                    while q[l] < n_ev and ev_all[r, q[l]] <= t_end:
+                        q[l] += 1
+                    next_ev[l] = ev_all[r, q[l]] if q[l] < n_ev else np.inf
             for s_i in range(1, n_max + 1):
                 _step_spans(ls, nl, s_i, t, t_end)
-                _fault_values(ls, fts)
-                for l in range(nl):
-                    if has_sensor[l] and ls[L_GO, l] != 0.0:
-                        _sensor_fault_step(ls[L_TC, l], ls[L_H, l], ls[L_TM, l], sf[l], ft_all[b0 + l],
-                                           nf_all[b0 + l])
+                if any_actuator:
+                    _fault_values(ls, fts)
+                if any_sensor:
+                    for l in range(nl):
+                        if has_sensor[l] and ls[L_GO, l] != 0.0:
+                            _sensor_fault_step(ls[L_TC, l], ls[L_H, l], ls[L_TM, l], sf[l], ft_all[b0 + l],
+                                               nf_all[b0 + l])
                 _rk4_lanes(ls, pp, dp)
             # -- divergence: stop the run, NaN its remaining record
+            if _divergence(ls, pp, u_prev, p_limit_factor, y_limit, reason) == 0:
+                continue
             for l in range(nl):
-                if not active[l]:
+                if not active[l] or reason[l] == 0:
                     continue
                 r = b0 + l
-                reason = 0
-                if not (math.isfinite(ls[L_X1, l]) and math.isfinite(ls[L_X2, l]) and math.isfinite(ls[L_X3, l])) \
-                        or u_prev[l] != u_prev[l]:
-                    reason = 1
-                elif abs(ls[L_X3, l]) > p_limit_factor * pp[PP_PS, l]:
-                    reason = 2
-                elif abs(ls[L_X1, l]) > y_limit:
-                    reason = 3
-                if reason:
-                    active[l] = False
-                    n_active -= 1
-                    status[r] = 1
-                    div_t[r] = t_end
-                    div_reason[r] = reason
-                    for jj in range(jrec + 1, x_rec_all.shape[1]):
-                        for c in range(3):
-                            x_rec_all[r, jj, c] = np.nan
-                            y_rec_all[r, jj, c] = np.nan
-                        u_rec_all[r, jj] = np.nan
-                        r_rec_all[r, jj] = np.nan
-                        for c in range(n_log):
-                            log_rec_all[r, jj, c] = np.nan
-                        for c in range(6):
-                            mag_rec_all[r, jj, c] = np.nan
+                active[l] = False
+                n_active -= 1
+                status[r] = 1
+                div_t[r] = t_end
+                div_reason[r] = reason[l]
+                for jj in range(jrec + 1, x_rec_all.shape[1]):
+                    for c in range(3):
+                        x_rec_all[r, jj, c] = np.nan
+                        y_rec_all[r, jj, c] = np.nan
+                    u_rec_all[r, jj] = np.nan
+                    r_rec_all[r, jj] = np.nan
+                    for c in range(n_log):
+                        log_rec_all[r, jj, c] = np.nan
+                    for c in range(6):
+                        mag_rec_all[r, jj, c] = np.nan
 
 
 def _truth_specs() -> tuple[SignalSpec, ...]:
