@@ -134,12 +134,12 @@ def _normal(state):
 
 
 @nb.njit(cache=True, inline="always")
-def _record_truth(t, ft_all, r, nf, sf, lane, mag_all, act_all, j):
+def _record_truth(t, ft_all, r, nf, sf, lane, buf, jj):
     """Ground truth of run ``r`` at ``t`` (SPEC §3.4): per-component magnitude and active flag,
-    written to record ``j``."""
+    written to rows ``R_MAG`` and ``R_ACT`` of the record buffer at record ``jj``, column ``lane``."""
     for c in range(6):
-        mag_all[r, j, c] = 0.0
-        act_all[r, j, c] = 0
+        buf[R_MAG + c, jj, lane] = 0.0
+        buf[R_ACT + c, jj, lane] = 0.0
     nu_t = 1.0
     for i in range(nf):
         kind = ft_all[r, i, FT_KIND]
@@ -147,14 +147,14 @@ def _record_truth(t, ft_all, r, nf, sf, lane, mag_all, act_all, j):
         if kind == KIND_SENSOR:
             c = 3 + int(ft_all[r, i, FT_P0])
             m = sf[lane, i]
-            mag_all[r, j, c] += m
+            buf[R_MAG + c, jj, lane] += m
         elif kind == KIND_LEAKAGE or kind == KIND_LOE:
             ct_i, nu_i, _ = fault_row(t, t, kind, ft_all[r, i, FT_ONSET], ft_all[r, i, FT_END], ft_all[r, i, FT_P0],
                                       ft_all[r, i, FT_P0 + 1])
             if kind == KIND_LEAKAGE:
                 c = 0
                 m = ct_i
-                mag_all[r, j, c] += m
+                buf[R_MAG + c, jj, lane] += m
             else:
                 c = 1
                 nu_t *= nu_i
@@ -162,11 +162,40 @@ def _record_truth(t, ft_all, r, nf, sf, lane, mag_all, act_all, j):
         else:
             c = 2
             m = ft_all[r, i, FT_P0] if present else 0.0
-            mag_all[r, j, c] += m
+            buf[R_MAG + c, jj, lane] += m
         steady = ft_all[r, i, FT_STEADY]
         if present and steady != 0.0 and abs(m) > ACTIVE_FRACTION * abs(steady):
-            act_all[r, j, c] = 1
-    mag_all[r, j, 1] = 1.0 - nu_t
+            buf[R_ACT + c, jj, lane] = 1.0
+    buf[R_MAG + 1, jj, lane] = 1.0 - nu_t
+
+
+#: Records buffered per block before they are copied out run by run (rows: x, y, u, reference,
+#: truth magnitudes, truth active flags, then the controller's log).
+CHUNK = 64
+R_X, R_Y, R_U, R_REF, R_MAG, R_ACT, R_LOG = 0, 3, 6, 7, 8, 14, 20
+
+
+@nb.njit(cache=True)
+def _flush_records(buf, count, j0, b0, last_rec, x_rec_all, y_rec_all, u_rec_all, r_rec_all, mag_rec_all,
+                   act_rec_all, log_rec_all):
+    """Copy the block's ``count`` buffered records (records ``j0...``) to the outputs, each run
+    up to its last recorded sample ``last_rec`` (a diverged run's later records stay NaN)."""
+    n_log = log_rec_all.shape[2]
+    for l in range(buf.shape[2]):
+        r = b0 + l
+        n = min(count, last_rec[l] - j0 + 1)
+        for jj in range(n):
+            j = j0 + jj
+            for c in range(3):
+                x_rec_all[r, j, c] = buf[R_X + c, jj, l]
+                y_rec_all[r, j, c] = buf[R_Y + c, jj, l]
+            u_rec_all[r, j] = buf[R_U, jj, l]
+            r_rec_all[r, j] = buf[R_REF, jj, l]
+            for c in range(6):
+                mag_rec_all[r, j, c] = buf[R_MAG + c, jj, l]
+                act_rec_all[r, j, c] = np.int8(buf[R_ACT + c, jj, l])
+            for c in range(n_log):
+                log_rec_all[r, j, c] = buf[R_LOG + c, jj, l]
 
 
 #: Samples between re-anchorings of the sinusoidal forcing, which is advanced by exact
@@ -447,6 +476,9 @@ def _simulate_batch(kernel, lane_kernel, use_lanes, pp_all, dp_all, ft_all, nf_a
         active = np.ones(nl, dtype=np.bool_)
         reason = np.zeros(nl, dtype=np.int64)
         next_ev = np.empty(nl)           # each run's first event after the current sample's start
+        buf = np.empty((R_LOG + n_log, CHUNK, nl))
+        last_rec = np.full(nl, -1, dtype=np.int64)
+        j0 = 0                           # the first buffered record
         has_sensor = np.zeros(nl, dtype=np.bool_)
         rot = np.empty((8, nl))          # half-step rotations of the forcing, regular and leakage step
         u_prev = np.zeros(nl)
@@ -539,18 +571,23 @@ def _simulate_batch(kernel, lane_kernel, use_lanes, pp_all, dp_all, ft_all, nf_a
                 u_prev[l] = u if active[l] else u_prev[l]
                 ls[L_U, l] = u_prev[l]
             if recording:
+                jj = jrec - j0
                 for l in range(nl):
-                    if not active[l]:
-                        continue
-                    r = b0 + l
                     for c in range(3):
-                        x_rec_all[r, jrec, c] = ls[L_X1 + c, l]
-                        y_rec_all[r, jrec, c] = y_l[c, l]
-                    u_rec_all[r, jrec] = u_prev[l]
-                    r_rec_all[r, jrec] = ref_l[0, l]
+                        buf[R_X + c, jj, l] = ls[L_X1 + c, l]
+                        buf[R_Y + c, jj, l] = y_l[c, l]
+                    buf[R_U, jj, l] = u_prev[l]
+                    buf[R_REF, jj, l] = ref_l[0, l]
                     for c in range(n_log):
-                        log_rec_all[r, jrec, c] = log_l[c, l]
-                    _record_truth(t, ft_all, r, nf_all[r], sf, l, mag_rec_all, act_rec_all, jrec)
+                        buf[R_LOG + c, jj, l] = log_l[c, l]
+                    last_rec[l] = jrec if active[l] else last_rec[l]
+                for l in range(nl):
+                    if active[l]:
+                        _record_truth(t, ft_all, b0 + l, nf_all[b0 + l], sf, l, buf, jj)
+                if jj == CHUNK - 1:
+                    _flush_records(buf, CHUNK, j0, b0, last_rec, x_rec_all, y_rec_all, u_rec_all, r_rec_all,
+                                   mag_rec_all, act_rec_all, log_rec_all)
+                    j0 += CHUNK
             # -- 3. plant over [t, t + ts) with the command held; finer steps under leakage
             n_max = _plan_steps(ls, fts, dp, rot, t, t_end, ts, n_sub, n_sub_leak)
             if k % ANCHOR_EVERY == 0:
@@ -605,6 +642,8 @@ def _simulate_batch(kernel, lane_kernel, use_lanes, pp_all, dp_all, ft_all, nf_a
                         log_rec_all[r, jj, c] = np.nan
                     for c in range(6):
                         mag_rec_all[r, jj, c] = np.nan
+        _flush_records(buf, (n_samples - 1) // rec_every + 1 - j0, j0, b0, last_rec, x_rec_all, y_rec_all, u_rec_all,
+                       r_rec_all, mag_rec_all, act_rec_all, log_rec_all)
 
 
 def _truth_specs() -> tuple[SignalSpec, ...]:
