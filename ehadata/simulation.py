@@ -305,13 +305,19 @@ def _fault_values(ls, fts):
 
 @nb.njit(cache=True, error_model="numpy")
 def _rk4_lanes(ls, pp, dp):
-    """One RK4 plant step of every run that takes it (:func:`rk4_core`), the forcing sinusoids
-    advanced to the step's midpoint and end by exact rotation (SPEC §2.2)."""
+    """One RK4 plant step of every run of the block that takes it (:func:`rk4_core`), the
+    forcing sinusoids advanced to the step's midpoint and end by exact rotation (SPEC §2.2).
+    Without a leakage in any run of the block the orifice flow drops out (the compiler
+    unswitches the loop on ``leaky``)."""
     f = ls.reshape(ls.size)  # flat, so that rows are a constant BLOCK apart and the loops vectorise
     nl = pp.shape[1]
+    leaky = False
     for l in range(nl):
-        sw_l, cw_l, sw_q, cw_q = f[(L_SWL) * BLOCK + l], f[(L_CWL) * BLOCK + l], f[(L_SWQ) * BLOCK + l], f[(L_CWQ) * BLOCK + l]
-        rs_l, rc_l, rs_q, rc_q = f[(L_RSL) * BLOCK + l], f[(L_RCL) * BLOCK + l], f[(L_RSQ) * BLOCK + l], f[(L_RCQ) * BLOCK + l]
+        leaky = leaky or dp[DP_LEAK, l] != 0.0 or f[L_F * BLOCK + l] != 0.0 or f[(L_F + 3) * BLOCK + l] != 0.0 \
+            or f[(L_F + 6) * BLOCK + l] != 0.0
+    for l in range(nl):
+        sw_l, cw_l, sw_q, cw_q = f[L_SWL * BLOCK + l], f[L_CWL * BLOCK + l], f[L_SWQ * BLOCK + l], f[L_CWQ * BLOCK + l]
+        rs_l, rc_l, rs_q, rc_q = f[L_RSL * BLOCK + l], f[L_RCL * BLOCK + l], f[L_RSQ * BLOCK + l], f[L_RCQ * BLOCK + l]
         sm_l = sw_l * rc_l + cw_l * rs_l
         cm_l = cw_l * rc_l - sw_l * rs_l
         s1_l = sm_l * rc_l + cm_l * rs_l
@@ -323,20 +329,23 @@ def _rk4_lanes(ls, pp, dp):
         pv = plant_column(pp, l)
         dv = disturbance_column(dp, l)
         f0, fa, qa = dv[DP_F0], dv[DP_FA], dv[DP_QA]
-        dist_on, leak = segment_switches(f[(L_TM) * BLOCK + l], dv)
-        n1, n2, n3 = rk4_core(f[(L_H) * BLOCK + l], f[(L_X1) * BLOCK + l], f[(L_X2) * BLOCK + l], f[(L_X3) * BLOCK + l], f[(L_U) * BLOCK + l], pv, dv, dist_on,
-                              f[(L_F) * BLOCK + l] + leak, f[(L_F + 1) * BLOCK + l], f[(L_F + 2) * BLOCK + l],
-                              f[(L_F + 3) * BLOCK + l] + leak, f[(L_F + 4) * BLOCK + l], f[(L_F + 5) * BLOCK + l],
-                              f[(L_F + 6) * BLOCK + l] + leak, f[(L_F + 7) * BLOCK + l], f[(L_F + 8) * BLOCK + l],
+        dist_on, leak = segment_switches(f[L_TM * BLOCK + l], dv)
+        c0 = f[L_F * BLOCK + l] + leak if leaky else 0.0
+        cm = f[(L_F + 3) * BLOCK + l] + leak if leaky else 0.0
+        c1 = f[(L_F + 6) * BLOCK + l] + leak if leaky else 0.0
+        n1, n2, n3 = rk4_core(f[L_H * BLOCK + l], f[L_X1 * BLOCK + l], f[L_X2 * BLOCK + l], f[L_X3 * BLOCK + l],
+                              f[L_U * BLOCK + l], pv, dv, dist_on, c0, f[(L_F + 1) * BLOCK + l],
+                              f[(L_F + 2) * BLOCK + l], cm, f[(L_F + 4) * BLOCK + l], f[(L_F + 5) * BLOCK + l],
+                              c1, f[(L_F + 7) * BLOCK + l], f[(L_F + 8) * BLOCK + l],
                               f0 + fa * sw_l, qa * sw_q, f0 + fa * sm_l, qa * sm_q, f0 + fa * s1_l, qa * s1_q)
-        go = f[(L_GO) * BLOCK + l] != 0.0
-        f[(L_X1) * BLOCK + l] = n1 if go else f[(L_X1) * BLOCK + l]
-        f[(L_X2) * BLOCK + l] = n2 if go else f[(L_X2) * BLOCK + l]
-        f[(L_X3) * BLOCK + l] = n3 if go else f[(L_X3) * BLOCK + l]
-        f[(L_SWL) * BLOCK + l] = s1_l if go else sw_l
-        f[(L_CWL) * BLOCK + l] = c1_l if go else cw_l
-        f[(L_SWQ) * BLOCK + l] = s1_q if go else sw_q
-        f[(L_CWQ) * BLOCK + l] = c1_q if go else cw_q
+        go = f[L_GO * BLOCK + l] != 0.0
+        f[L_X1 * BLOCK + l] = n1 if go else f[L_X1 * BLOCK + l]
+        f[L_X2 * BLOCK + l] = n2 if go else f[L_X2 * BLOCK + l]
+        f[L_X3 * BLOCK + l] = n3 if go else f[L_X3 * BLOCK + l]
+        f[L_SWL * BLOCK + l] = s1_l if go else sw_l
+        f[L_CWL * BLOCK + l] = c1_l if go else cw_l
+        f[L_SWQ * BLOCK + l] = s1_q if go else sw_q
+        f[L_CWQ * BLOCK + l] = c1_q if go else cw_q
 
 
 _T = nb.types
