@@ -25,6 +25,7 @@ from typing import TextIO
 
 import numpy as np
 
+import ehadata
 from ehadata.campaign import Campaign, RunPlan, plan_runs
 from ehadata.dataset.merge import merge_shards, temp_path
 from ehadata.dataset.progress import Progress
@@ -130,12 +131,21 @@ def _prepare_parts(output: Path, campaign: Campaign) -> Path:
     except OSError as exc:
         raise ConfigError(f"-o {output}: cannot create {parts} ({exc.strerror})") from None
     manifest = parts / MANIFEST
+    # the shards' writer version heads the manifest: another version may give other bits
+    # (a resumed sweep must equal an uninterrupted one)
+    header = f"# written by ehadata {ehadata.__version__}\n"
     if manifest.exists():
-        if manifest.read_text(encoding="utf-8") != campaign.text:
+        text = manifest.read_text(encoding="utf-8")
+        first, _, body = text.partition("\n")
+        if body != campaign.text:
             raise ConfigError(f"--resume: {parts} belongs to another campaign (its {MANIFEST} differs "
                               f"from this one); delete it or choose another output")
+        if first + "\n" != header:
+            raise ConfigError(f"--resume: the shards in {parts} were written by {first.lstrip('# ')}, this is "
+                              f"ehadata {ehadata.__version__} (the runs could differ in their last bits); "
+                              f"delete {parts} or use that version")
     else:
-        publish_shard(parts, MANIFEST, campaign.text.encode("utf-8"))
+        publish_shard(parts, MANIFEST, (header + campaign.text).encode("utf-8"))
     for stale in parts.glob(f"{TEMP_PREFIX}*"):
         stale.unlink()
     return parts
