@@ -216,6 +216,15 @@ ANCHOR_EVERY = 1000
 
 
 @nb.njit(cache=True, inline="always")
+def _rotate(s0, c0, rs, rc):
+    """sin and cos of a forcing sinusoid at a step's midpoint and end from their values at its
+    start and the half-step rotation ``(sin, cos)(w h / 2)``: exact rotations (SPEC §2.2)."""
+    sm = s0 * rc + c0 * rs
+    cm = c0 * rc - s0 * rs
+    return sm, cm, sm * rc + cm * rs, cm * rc - sm * rs
+
+
+@nb.njit(cache=True, inline="always")
 def _split_sample(t, t_end, n_step, h_k, x1, x2, x3, u, pv, dv, ft, nf, ev, q, sf, rs_l, rc_l, rs_q, rc_q,
                   sw_l, cw_l, sw_q, cw_q):
     """One run's plant over a sample with an event inside it: a step that contains an event is
@@ -223,14 +232,8 @@ def _split_sample(t, t_end, n_step, h_k, x1, x2, x3, u, pv, dv, ft, nf, ev, q, s
     n_ev = ev.shape[0]
     f0, fa_, qa_ = dv[DP_F0], dv[DP_FA], dv[DP_QA]
     for s_i in range(1, n_step + 1):
-        sm_l = sw_l * rc_l + cw_l * rs_l
-        cm_l = cw_l * rc_l - sw_l * rs_l
-        s1_l = sm_l * rc_l + cm_l * rs_l
-        c1_l = cm_l * rc_l - sm_l * rs_l
-        sm_q = sw_q * rc_q + cw_q * rs_q
-        cm_q = cw_q * rc_q - sw_q * rs_q
-        s1_q = sm_q * rc_q + cm_q * rs_q
-        c1_q = cm_q * rc_q - sm_q * rs_q
+        sm_l, cm_l, s1_l, c1_l = _rotate(sw_l, cw_l, rs_l, rc_l)
+        sm_q, cm_q, s1_q, c1_q = _rotate(sw_q, cw_q, rs_q, rc_q)
         tc = t + (s_i - 1) * h_k
         target = t_end if s_i == n_step else t + s_i * h_k
         while q < n_ev and ev[q] <= tc:
@@ -330,14 +333,8 @@ def _rk4_lanes(ls, pp, dp):
     for l in range(nl):
         sw_l, cw_l, sw_q, cw_q = f[L_SWL * BLOCK + l], f[L_CWL * BLOCK + l], f[L_SWQ * BLOCK + l], f[L_CWQ * BLOCK + l]
         rs_l, rc_l, rs_q, rc_q = f[L_RSL * BLOCK + l], f[L_RCL * BLOCK + l], f[L_RSQ * BLOCK + l], f[L_RCQ * BLOCK + l]
-        sm_l = sw_l * rc_l + cw_l * rs_l
-        cm_l = cw_l * rc_l - sw_l * rs_l
-        s1_l = sm_l * rc_l + cm_l * rs_l
-        c1_l = cm_l * rc_l - sm_l * rs_l
-        sm_q = sw_q * rc_q + cw_q * rs_q
-        cm_q = cw_q * rc_q - sw_q * rs_q
-        s1_q = sm_q * rc_q + cm_q * rs_q
-        c1_q = cm_q * rc_q - sm_q * rs_q
+        sm_l, cm_l, s1_l, c1_l = _rotate(sw_l, cw_l, rs_l, rc_l)
+        sm_q, cm_q, s1_q, c1_q = _rotate(sw_q, cw_q, rs_q, rc_q)
         pv = plant_column(pp, l)
         dv = disturbance_column(dp, l)
         f0, fa, qa = dv[DP_F0], dv[DP_FA], dv[DP_QA]
