@@ -1,11 +1,12 @@
 """The lock-step simulator: lane kernels against scalar kernels, blocks against single runs."""
 
-from dataclasses import dataclass
+from dataclasses import dataclass, fields, replace
 
 import numpy as np
 import pytest
 
 from ehadata.controllers.ch4 import Ch4Bctde, Ch4Pid, Ch4Proposed
+from ehadata.controllers.ch6 import Ch6Dseso, Ch6Dsnuio, Ch6Proposed
 from ehadata.params import PlantParameters
 from ehadata.scenario import scenario_from_dict
 from ehadata.simulation import BLOCK, simulate
@@ -96,3 +97,56 @@ def test_controller_step_is_the_lane_kernel_on_one_column():
     assert np.array_equal(new_state, s_cols.T)
     assert np.array_equal(log, log_cols.T)
     assert np.all(np.isfinite(u)) and np.unique(u).size == n
+
+
+@dataclass(frozen=True, kw_only=True)
+class _ScalarCh6Proposed(Ch6Proposed):
+    lane_kernel = None
+
+
+@dataclass(frozen=True, kw_only=True)
+class _ScalarCh6Dsnuio(Ch6Dsnuio):
+    lane_kernel = None
+
+
+@dataclass(frozen=True, kw_only=True)
+class _ScalarCh6Dseso(Ch6Dseso):
+    lane_kernel = None
+
+
+def _ch6_runs(n, duration_s=0.6):
+    """``n`` chapter-6 runs: sensor faults inside samples, noise, and the bank's options varied."""
+    variants = ({}, {"state_source": "nuio", "valve_gain_pressure": "nuio", "latch_reconfiguration": False},
+                {"nuio_design": "mixed", "valve_gain_pressure": "zero", "nuio_substeps": 2,
+                 "compensate_position_inputs": True, "compensate_velocity_inputs": True,
+                 "reconfigure_requires_healthy_velocity": True})
+    out = []
+    for i in range(n):
+        d = {"duration_s": duration_s, "controller": "ch6-proposed", "disturbance": "ch6" if i % 2 else "ideal",
+             "reference": "ch6-case1", "sensors": "realistic" if i % 2 else "ideal", "seed": 200 + i,
+             "gains": {"position_threshold_m": 1e-3, "velocity_threshold_m_s": 5e-3, "pressure_threshold_pa": 3e4,
+                       "alarm_dwell_s": 0.005, **variants[i % 3]},
+             "faults": [{"kind": f"sensor_{s}", "onset_s": 0.2 + 0.00003 * i, "d_s_per_s": -1.0,
+                         "theta": {"kind": "constant", "offset": v}}
+                        for s, v in (("position", 0.3), ("velocity", -1.0), ("pressure", 5e6))[:1 + i % 3]]}
+        out.append(scenario_from_dict(d))
+    return out
+
+
+def _as(cls, controller):
+    """``controller``'s gains in the controller class ``cls``."""
+    return cls(**{f.name: getattr(controller, f.name) for f in fields(controller) if f.init})
+
+
+@pytest.mark.parametrize("lanes, scalar", [(Ch6Proposed, _ScalarCh6Proposed), (Ch6Dsnuio, _ScalarCh6Dsnuio),
+                                           (Ch6Dseso, _ScalarCh6Dseso)])
+def test_ch6_lane_kernel_gives_the_bits_of_the_scalar_kernel(lanes, scalar):
+    base = _ch6_runs(6)
+    fast = simulate([replace(sc, controller=_as(lanes, sc.controller)) for sc in base])
+    slow = simulate([replace(sc, controller=_as(scalar, sc.controller)) for sc in base])
+    assert lanes.lane_kernel is not None and scalar.lane_kernel is None
+    for name, arr in fast.signals.items():
+        assert np.array_equal(arr, slow.signals[name], equal_nan=True), name
+    # not vacuous: the runs differ and the bank alarms
+    assert not np.array_equal(fast["position_m"][0], fast["position_m"][1])
+    assert np.any(fast["nuio_alarm_position"] != 0.0)

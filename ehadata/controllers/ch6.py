@@ -27,6 +27,11 @@ replaced by NUIO2's x̂₂ and NUIO3's x̂₃ while the velocity / pressure alar
 variant hinted at in §6.4). Reconfiguration (6.15), SPEC §5.6: x₁r = y₁ until the position
 alarm rises, then x̂₁ of NUIO1; latched (the thesis defines no switch-back) unless
 ``latch_reconfiguration = False``. The filters κ are integrated by explicit Euler at T_s.
+
+The law has one implementation, the lane kernel :func:`_ch6_lanes` (a block of runs, one
+column each, on the lane functions :func:`~ehadata.observers.nuio.nuio_bank_lanes` and
+:func:`~ehadata.observers.eso.eso_lanes`); the scalar kernel :func:`_ch6_kernel` runs it on
+one column, so both give the same bits.
 """
 
 from __future__ import annotations
@@ -37,12 +42,12 @@ from typing import ClassVar
 import numba as nb
 import numpy as np
 
-from ehadata.controllers.base import Controller, positive
+from ehadata.controllers.base import LANE_KERNEL_SIGNATURE, Controller, positive
 from ehadata.errors import bad_value
-from ehadata.observers.eso import (ES_PHI1, ES_PHI2, N_ESO_P, N_ESO_S, EsoGains,
-                                   eso_initial_state, eso_parameters, eso_update_at, valve_gain)
-from ehadata.observers.nuio import (N_NUIO_P, N_NUIO_S, NO_ALARM, NO_X1, NO_X2, NO_X3, NuioBank,
-                                    nuio_bank_initial_state, nuio_bank_update_at)
+from ehadata.observers.eso import (ES_PHI1, ES_PHI2, N_ESO_P, N_ESO_S, EsoGains, eso_initial_state, eso_lanes,
+                                   eso_parameters, valve_gain)
+from ehadata.observers.nuio import (N_NUIO_P, N_NUIO_S, N_NUIO_W, NO_ALARM, NO_X1, NO_X2, NO_X3, NuioBank,
+                                    nuio_bank_initial_state, nuio_bank_lanes)
 from ehadata.result import SignalSpec
 
 #: Default controller sample time of chapter 6 (SPEC §8 recommends 1e-4 s).
@@ -110,77 +115,90 @@ SIGNALS = (
 N_LOG = len(SIGNALS)
 
 
-@nb.njit(cache=True)
+# workspace rows of the lane kernel after the bank's N_NUIO_W
+W_ADVANCE, W_X3WB = N_NUIO_W, N_NUIO_W + 1
+N_W = N_NUIO_W + 2
+
+
+@nb.njit(LANE_KERNEL_SIGNATURE, cache=True, error_model="numpy")
+def _ch6_lanes(t, y, ref, u_prev, p, s, log, u):
+    """The chapter-6 law of every lane (column) of a block: NUIO bank, ESOs, reconfiguration, DSC.
+
+    Lane kernel of :mod:`ehadata.controllers.base`; the scalar kernel :func:`_ch6_kernel` is
+    this on one column. Every loop runs over the lanes innermost.
+    """
+    nl = y.shape[1]
+    w = np.empty((N_W, nl))
+    for l in range(nl):
+        w[W_ADVANCE, l] = 0.0 if s[S_N, l] == 0.0 else 1.0          # no elapsed sample at k = 0
+    # the bank outputs go to log[0:N_NUIO_OUT] (layout NO_*), see SIGNALS
+    nuio_bank_lanes(p, OFF_NUIO, s, SOFF_NUIO, y, u_prev, w[W_ADVANCE], log, 0, w)   # (6.5), §5.4.9
+    for l in range(nl):
+        # pressure for w_b(x₃, u): measured (literal), NUIO3's x̂₃ while its alarm is on, or 0
+        wbp = p[C_WBP, l]
+        x3_nuio = log[NO_X3, l] if log[NO_ALARM + 2, l] != 0.0 else y[2, l]
+        w[W_X3WB, l] = y[2, l] if wbp == 0.0 else (x3_nuio if wbp == 1.0 else 0.0)
+    eso_lanes(p, OFF_ESO, s, SOFF_ESO, y, u_prev, w[W_X3WB], w[W_ADVANCE])                # (6.17)
+    for l in range(nl):
+        first = s[S_N, l] == 0.0
+        ts = p[C_TS, l]
+        # reconfiguration (6.15), latched [SPEC §5.6]
+        alarm1 = log[NO_ALARM, l]
+        alarm2 = log[NO_ALARM + 1, l] != 0.0
+        alarm3 = log[NO_ALARM + 2, l] != 0.0
+        reconf = s[S_RECONF, l]
+        latched = 1.0 if alarm1 != 0.0 else reconf
+        reconf = (latched if p[C_LATCH, l] != 0.0 else alarm1) if p[C_USE_NUIO, l] != 0.0 else reconf
+        s[S_RECONF, l] = reconf
+        # dead reckoning is invalid on a faulty velocity (SPEC §5.4.4)
+        use_x1hat = reconf != 0.0 and not (p[C_GATE, l] != 0.0 and alarm2)
+        x1r = log[NO_X1, l] if use_x1hat else y[0, l]
+        nuio_state = p[C_STATE_NUIO, l] != 0.0                            # RES-17 variant
+        x2 = log[NO_X2, l] if (nuio_state and alarm2) else y[1, l]
+        x3 = log[NO_X3, l] if (nuio_state and alarm3) else y[2, l]
+        use_eso = p[C_USE_ESO, l] != 0.0
+        phi1 = s[SOFF_ESO + ES_PHI1, l] if use_eso else 0.0
+        phi2 = s[SOFF_ESO + ES_PHI2, l] if use_eso else 0.0
+        bm, wa = p[C_BM, l], p[C_WA, l]
+        l1, l2, l3 = p[C_L1, l], p[C_L2, l], p[C_L3, l]
+        x1d = ref[0, l]
+        k1 = x1d if first else s[S_K1, l]                                 # κ₁(0) = x₁d(0)
+        k1dot = (x1d - k1) / p[C_T1, l]                                   # (6.29)
+        e1r = x1r - x1d                                                   # (6.15), RES-18
+        a1 = k1dot - l1 * e1r                                             # (6.31)
+        k2 = a1 if first else s[S_K2, l]                                  # κ₂(0) = α₁(0)
+        k2dot = (a1 - k2) / p[C_T2, l]                                    # (6.36)
+        e2 = x2 - a1                                                      # (6.28)
+        f2 = -bm * x2
+        a2 = (k2dot - l2 * e2 - e1r - f2 - phi1) / wa                     # (6.38), RES-19
+        k3 = a2 if first else s[S_K3, l]                                  # κ₃(0) = α₂(0)
+        k3dot = (a2 - k3) / p[C_T3, l]                                    # (6.43)
+        e3 = x3 - a2                                                      # (6.28)
+        f3 = -p[C_PC, l] * x3 - p[C_PB, l] * x2
+        num = k3dot - l3 * e3 - f3 - wa * e2 - phi2                       # (6.45), RES-19: -w_a e2
+        x3_gain = w[W_X3WB, l] if p[C_WBP, l] != 0.0 else x3
+        u[l] = num / valve_gain(p[C_PA, l], p[C_PS, l], x3_gain, num)     # RES-5
+        s[S_K1, l] = k1 + ts * k1dot
+        s[S_K2, l] = k2 + ts * k2dot
+        s[S_K3, l] = k3 + ts * k3dot
+        s[S_N, l] += 1.0
+        # log[0:13] holds the bank outputs (layout NO_*), see SIGNALS
+        log[13, l] = s[SOFF_ESO + ES_PHI1, l]
+        log[14, l] = s[SOFF_ESO + ES_PHI2, l]
+        log[15, l] = x1r
+        log[16, l] = reconf
+        log[17, l] = a1
+        log[18, l] = a2
+
+
+@nb.njit(cache=True, error_model="numpy")
 def _ch6_kernel(t, y, ref, x_true, u_prev, p, s, log):
-    ts = p[C_TS]
-    first = s[S_N] == 0.0
-    # the ESO and NUIO blocks live at offsets of p and s; the bank outputs go to log[0:N_NUIO_OUT]
-    nuio_bank_update_at(p, OFF_NUIO, s, SOFF_NUIO, y, u_prev, log, 0, not first)   # (6.5), §5.4.9
-    nout = log
-    # pressure for w_b(x₃, u): measured (literal), NUIO3's x̂₃ while its alarm is on, or 0
-    wbp = p[C_WBP]
-    if wbp == 0.0:
-        x3w = y[2]
-    elif wbp == 1.0:
-        x3w = nout[NO_X3] if nout[NO_ALARM + 2] != 0.0 else y[2]
-    else:
-        x3w = 0.0
-    if not first:
-        eso_update_at(p, OFF_ESO, s, SOFF_ESO, y, u_prev, x3w)          # (6.17)
-    # reconfiguration (6.15), latched [SPEC §5.6]
-    alarm1 = nout[NO_ALARM]
-    if p[C_USE_NUIO] != 0.0:
-        if p[C_LATCH] != 0.0:
-            if alarm1 != 0.0:
-                s[S_RECONF] = 1.0
-        else:
-            s[S_RECONF] = alarm1
-    use_x1hat = s[S_RECONF] != 0.0
-    if p[C_GATE] != 0.0 and nout[NO_ALARM + 1] != 0.0:
-        use_x1hat = False                    # dead reckoning is invalid on a faulty velocity (SPEC §5.4.4)
-    x1r = nout[NO_X1] if use_x1hat else y[0]
-    x2 = y[1]
-    x3 = y[2]
-    if p[C_STATE_NUIO] != 0.0:                                           # RES-17 variant
-        if nout[NO_ALARM + 1] != 0.0:
-            x2 = nout[NO_X2]
-        if nout[NO_ALARM + 2] != 0.0:
-            x3 = nout[NO_X3]
-    phi1 = s[SOFF_ESO + ES_PHI1] if p[C_USE_ESO] != 0.0 else 0.0
-    phi2 = s[SOFF_ESO + ES_PHI2] if p[C_USE_ESO] != 0.0 else 0.0
-    bm, wa = p[C_BM], p[C_WA]
-    l1, l2, l3 = p[C_L1], p[C_L2], p[C_L3]
-    x1d = ref[0]
-    if first:
-        s[S_K1] = x1d                                                    # κ₁(0) = x₁d(0)
-    k1dot = (x1d - s[S_K1]) / p[C_T1]                                    # (6.29)
-    e1r = x1r - x1d                                                      # (6.15), RES-18
-    a1 = k1dot - l1 * e1r                                                # (6.31)
-    if first:
-        s[S_K2] = a1                                                     # κ₂(0) = α₁(0)
-    k2dot = (a1 - s[S_K2]) / p[C_T2]                                     # (6.36)
-    e2 = x2 - a1                                                         # (6.28)
-    f2 = -bm * x2
-    a2 = (k2dot - l2 * e2 - e1r - f2 - phi1) / wa                        # (6.38), RES-19
-    if first:
-        s[S_K3] = a2                                                     # κ₃(0) = α₂(0)
-    k3dot = (a2 - s[S_K3]) / p[C_T3]                                     # (6.43)
-    e3 = x3 - a2                                                         # (6.28)
-    f3 = -p[C_PC] * x3 - p[C_PB] * x2
-    num = k3dot - l3 * e3 - f3 - wa * e2 - phi2                          # (6.45), RES-19: -w_a e2
-    u = num / valve_gain(p[C_PA], p[C_PS], x3w if wbp != 0.0 else x3, num)   # RES-5
-    s[S_K1] += ts * k1dot
-    s[S_K2] += ts * k2dot
-    s[S_K3] += ts * k3dot
-    s[S_N] += 1.0
-    # log[0:13] holds the bank outputs (layout NO_*), see SIGNALS
-    log[13] = s[SOFF_ESO + ES_PHI1]
-    log[14] = s[SOFF_ESO + ES_PHI2]
-    log[15] = x1r
-    log[16] = s[S_RECONF]
-    log[17] = a1
-    log[18] = a2
-    return u
+    """The scalar controller contract: :func:`_ch6_lanes` on one run's vectors (same bits)."""
+    u = np.empty(2)
+    u[1] = u_prev
+    _ch6_lanes(t, y.reshape((3, 1)), ref.reshape((4, 1)), u[1:], p.reshape((p.size, 1)), s.reshape((s.size, 1)),
+               log.reshape((log.size, 1)), u[:1])
+    return u[0]
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -269,6 +287,7 @@ class _Ch6Base(Controller):
         + ("alarm1", "alarm2", "alarm3", "count1", "count2", "count3"))
     default_sample_time_s: ClassVar[float] = CH6_SAMPLE_TIME_S
     kernel = staticmethod(_ch6_kernel)
+    lane_kernel = staticmethod(_ch6_lanes)
     uses_eso: ClassVar[bool] = True
     uses_nuio: ClassVar[bool] = True
 

@@ -21,8 +21,9 @@ sample::
 
     state(k) = state(k-1) + T_s · F(state(k-1), y(k), u(k-1))
 
-The same step function serves the controller in the loop and an offline replay on stored
-measurements and commands (:func:`eso_replay`).
+One step function, :func:`eso_lanes` over a block of runs (one column each), serves the
+controller in the loop and, on one column (:func:`eso_update_wb`), an offline replay on
+stored measurements and commands (:func:`eso_replay`), with the same bits.
 
 Parameter vector (:func:`eso_parameters`), layout ``E_*``; state vector ``[x̂₂, φ̂₁, x̂₃, φ̂₂]``
 (layout ``ES_*``).
@@ -110,14 +111,68 @@ def eso_initial_state(y0: np.ndarray) -> np.ndarray:
     return np.array([y0[1], 0.0, y0[2], 0.0])
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=True, inline="always", error_model="numpy")
 def valve_gain(pa, ps, x3, sign):
     """w_b(x₃, u) = p_a √(P_s - x₃ sgn u) (6.1), guarded at zero head (SI)."""
     arg = ps - x3 if sign >= 0.0 else ps + x3
     return pa * math.sqrt(arg) if arg > 1.0 else pa
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, inline="always", error_model="numpy")
+def eso_lanes(p, po, s, so, y, u_prev, x3_wb, advance):
+    """Advance both ESOs of every lane (column) of a block by one sample in place (6.17).
+
+    The only implementation of the ESO step: the in-loop controller calls it on its block,
+    :func:`eso_update_wb` on one column. The loop runs over the lanes, so the compiler
+    vectorises it.
+
+    Parameters
+    ----------
+    p : ndarray, shape (P, n)
+        The ESO parameters (:func:`eso_parameters`) in rows ``po:po + N_ESO_P``.
+    po : int
+        First row of the ESO parameters in ``p``.
+    s : ndarray, shape (S, n)
+        ``[x̂₂ m/s, φ̂₁ m/s², x̂₃ Pa, φ̂₂ Pa/s]`` at sample k-1 in rows ``so:so + 4``;
+        overwritten with sample k in the lanes that advance.
+    so : int
+        First row of the ESO state in ``s``.
+    y : ndarray, shape (3, n)
+        Measurement at sample k [m, m/s, Pa] (y₁ is not used).
+    u_prev : ndarray, shape (n,)
+        Command applied over [t_{k-1}, t_k), V.
+    x3_wb : ndarray, shape (n,)
+        Load pressure at which w_b(x₃, u) of ESO 2 is evaluated, Pa (the literal (6.17):
+        the measured y₃; a corrected or nominal pressure avoids feeding a pressure-sensor
+        bias into the valve gain).
+    advance : ndarray, shape (n,)
+        Nonzero in the lanes that take the step (0 at k = 0: no elapsed sample).
+    """
+    for l in range(y.shape[1]):
+        ts = p[po + E_TS, l]
+        y2 = y[1, l]
+        y3 = y[2, l]
+        x2 = s[so + ES_X2, l]
+        phi1 = s[so + ES_PHI1, l]
+        x3 = s[so + ES_X3, l]
+        phi2 = s[so + ES_PHI2, l]
+        ex2 = y2 - x2
+        ex3 = y3 - x3
+        f2 = -p[po + E_BM, l] * y2                                           # f₂ (6.1)
+        f3 = -p[po + E_PC, l] * y3 - p[po + E_PB, l] * y2                     # f₃ (6.1)
+        wbu = valve_gain(p[po + E_PA, l], p[po + E_PS, l], x3_wb[l], u_prev[l]) * u_prev[l]   # w_b(x₃, u) u
+        dx2 = f2 + p[po + E_WA, l] * y3 + phi1 + p[po + E_L1, l] * ex2        # (6.17) row 1
+        dphi1 = p[po + E_G1, l] * ex2                                         # (6.17) row 2
+        dx3 = f3 + wbu + phi2 + p[po + E_L2, l] * ex3                         # (6.17) row 3
+        dphi2 = p[po + E_G2, l] * ex3                                         # (6.17) row 4
+        go = advance[l] != 0.0
+        s[so + ES_X2, l] = x2 + ts * dx2 if go else x2
+        s[so + ES_PHI1, l] = phi1 + ts * dphi1 if go else phi1
+        s[so + ES_X3, l] = x3 + ts * dx3 if go else x3
+        s[so + ES_PHI2, l] = phi2 + ts * dphi2 if go else phi2
+
+
+@nb.njit(cache=True, error_model="numpy")
 def eso_update(p, s, y, u_prev):
     """Advance both ESOs by one sample in place (6.17), explicit Euler, with w_b(y₃, u).
 
@@ -126,9 +181,9 @@ def eso_update(p, s, y, u_prev):
     eso_update_wb(p, s, y, u_prev, y[2])
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def eso_update_wb(p, s, y, u_prev, x3_wb):
-    """Advance both ESOs by one sample in place (6.17), explicit Euler.
+    """Advance both ESOs by one sample in place (6.17), explicit Euler: :func:`eso_lanes` on one column.
 
     Parameters
     ----------
@@ -141,35 +196,17 @@ def eso_update_wb(p, s, y, u_prev, x3_wb):
     u_prev : float
         Command applied over [t_{k-1}, t_k), V.
     x3_wb : float
-        Load pressure at which w_b(x₃, u) of ESO 2 is evaluated, Pa (the literal (6.17):
-        the measured y₃; a corrected or nominal pressure avoids feeding a pressure-sensor
-        bias into the valve gain).
+        Load pressure at which w_b(x₃, u) of ESO 2 is evaluated, Pa.
     """
-    eso_update_at(p, 0, s, 0, y, u_prev, x3_wb)
+    col = np.empty((3, 1))
+    col[0, 0], col[1, 0], col[2, 0] = y[0], y[1], y[2]
+    lane = np.empty((3, 1))
+    lane[0, 0], lane[1, 0], lane[2, 0] = u_prev, x3_wb, 1.0
+    eso_lanes(np.ascontiguousarray(p).reshape((p.size, 1)), 0, s.reshape((s.size, 1)), 0, col,
+              lane[0], lane[1], lane[2])
 
 
-@nb.njit(cache=True, inline="always")
-def eso_update_at(p, po, s, so, y, u_prev, x3_wb):
-    """:func:`eso_update_wb` on the ESOs stored at p[po:], s[so:] (no array views)."""
-    ts = p[po + E_TS]
-    y2 = y[1]
-    y3 = y[2]
-    ex2 = y2 - s[so + ES_X2]
-    ex3 = y3 - s[so + ES_X3]
-    f2 = -p[po + E_BM] * y2                                             # f₂ (6.1)
-    f3 = -p[po + E_PC] * y3 - p[po + E_PB] * y2                              # f₃ (6.1)
-    wbu = valve_gain(p[po + E_PA], p[po + E_PS], x3_wb, u_prev) * u_prev     # w_b(x₃, u) u
-    dx2 = f2 + p[po + E_WA] * y3 + s[so + ES_PHI1] + p[po + E_L1] * ex2           # (6.17) row 1
-    dphi1 = p[po + E_G1] * ex2                                          # (6.17) row 2
-    dx3 = f3 + wbu + s[so + ES_PHI2] + p[po + E_L2] * ex3                    # (6.17) row 3
-    dphi2 = p[po + E_G2] * ex3                                          # (6.17) row 4
-    s[so + ES_X2] += ts * dx2
-    s[so + ES_PHI1] += ts * dphi1
-    s[so + ES_X3] += ts * dx3
-    s[so + ES_PHI2] += ts * dphi2
-
-
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def eso_step(p, state, y, u_prev):
     """Pure form of :func:`eso_update`: returns the new state, leaves ``state`` untouched.
 
@@ -183,7 +220,7 @@ def eso_step(p, state, y, u_prev):
     return out
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def _replay(p, y, u, out):
     s = np.empty(N_ESO_S)
     s[ES_X2] = y[0, 1]

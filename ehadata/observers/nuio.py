@@ -38,11 +38,12 @@ that its dead-reckoned position does not integrate a velocity-sensor fault; with
 bank is evaluated NUIO3 -> NUIO2 -> NUIO1 so that the chain is acyclic within a sample.
 
 Cost: the RK4 linearises the valve term about the step's initial x̂₃ (one square root per
-observer and step, see :func:`_observer`); the in-loop controller calls
-:func:`nuio_bank_update_at` on its own parameter and state vectors (no array views).
+observer and step, see :func:`_observer_lanes`).
 
-The in-loop controller and an offline replay (:func:`nuio_bank_replay`) use the same step
-function :func:`nuio_bank_update` (in place) / :func:`nuio_bank_step` (pure).
+The bank step has one implementation, :func:`nuio_bank_lanes`, over a block of runs (one
+column each, loops over the runs innermost): the in-loop controller calls it on its block,
+the offline replay (:func:`nuio_bank_replay`) through :func:`nuio_bank_update` (in place) /
+:func:`nuio_bank_step` (pure), which run it on one column, so both give the same bits.
 """
 
 from __future__ import annotations
@@ -236,47 +237,59 @@ def nuio_bank_initial_state(params: np.ndarray, y0: np.ndarray) -> np.ndarray:
     return s
 
 
-@nb.njit(cache=True, inline="always")
-def _observer(p, po, o, s, j, i, y0, y1, y2, u, h, n, advance):
-    """Advance NUIO_i (block ``o``, state at ``s[j:j+4]``) by RK4 with y (scaled) and u held,
-    then return (f̂ scaled, innovation norm r_i, ξ̂₁, ξ̂₂, ξ̂₃).
+# workspace rows of nuio_bank_lanes (scaled units): y, the compensated inputs, and per NUIO_i
+# (i = 0, 1, 2) its f̂, innovation norm and own state estimate ξ̂_i,i
+NW_Y, NW_Y2V, NW_Y1C, NW_Y2C, NW_F, NW_R, NW_X = 0, 3, 4, 5, 6, 9, 12
+#: Rows of the workspace :func:`nuio_bank_lanes` needs.
+N_NUIO_W = 15
+
+
+@nb.njit(cache=True, inline="always", error_model="numpy")
+def _observer_lanes(p, po, o, s, j, i, w, in0, in1, in2, u_prev, advance):
+    """Advance NUIO_i (parameter block at row ``o``, state in rows ``j:j+4``) of every lane by
+    RK4 with y (scaled, workspace rows ``in0``, ``in1``, ``in2``) and u held, then write
+    f̂ (scaled), the innovation norm r_i and ξ̂_i,i to the workspace rows NW_F, NW_R, NW_X + i.
 
     Within one RK4 step the valve term w_b'(ξ̂₃, u) u is replaced by its first-order Taylor
     expansion about the step's initial ξ̂₃ (one square root per step instead of four). Over
     a step ξ̂₃ moves by ≲ 1e-3 of the head P_s ∓ ξ̂₃, so the neglected second-order term is
     ≲ 1e-7 of w_b' u, below RK4's own truncation error at T_s = 1e-4 s.
+    The loops run over the lanes innermost (substeps outside), so the compiler vectorises them.
     """
-    q0, q1, q2, q3 = s[j], s[j + 1], s[j + 2], s[j + 3]
+    nl = w.shape[1]
     rb = o + OBS_R
-    if advance:
-        b = o + OBS_B
-        f = o + OBS_F
-        g = o + OBS_H3
-        c0 = p[b] * y0 + p[b + 1] * y1 + p[b + 2] * y2
-        c1 = p[b + 3] * y0 + p[b + 4] * y1 + p[b + 5] * y2
-        c2 = p[b + 6] * y0 + p[b + 7] * y1 + p[b + 8] * y2
-        c3 = p[b + 9] * y0 + p[b + 10] * y1 + p[b + 11] * y2
-        ry3 = p[rb + 6] * y0 + p[rb + 7] * y1 + p[rb + 8] * y2
-        wbg = p[po + NP_WBG]
-        ps = p[po + NP_PS]
-        f00, f01, f02, f03 = p[f], p[f + 1], p[f + 2], p[f + 3]
-        f10, f11, f12, f13 = p[f + 4], p[f + 5], p[f + 6], p[f + 7]
-        f20, f21, f22, f23 = p[f + 8], p[f + 9], p[f + 10], p[f + 11]
-        f30, f31, f32, f33 = p[f + 12], p[f + 13], p[f + 14], p[f + 15]
-        g0, g1, g2, g3 = p[g], p[g + 1], p[g + 2], p[g + 3]
-        sgn = 1e5 if u >= 0.0 else -1e5
-        hh = 0.5 * h
-        w = h / 6.0
-        for _ in range(n):
+    b = o + OBS_B
+    f = o + OBS_F
+    g = o + OBS_H3
+    n_max = 0
+    for l in range(nl):
+        n_max = max(n_max, int(p[po + NP_NSUB, l]))
+    for k in range(n_max):
+        for l in range(nl):
+            y0, y1, y2, u = w[in0, l], w[in1, l], w[in2, l], u_prev[l]
+            q0, q1, q2, q3 = s[j, l], s[j + 1, l], s[j + 2, l], s[j + 3, l]
+            c0 = p[b, l] * y0 + p[b + 1, l] * y1 + p[b + 2, l] * y2
+            c1 = p[b + 3, l] * y0 + p[b + 4, l] * y1 + p[b + 5, l] * y2
+            c2 = p[b + 6, l] * y0 + p[b + 7, l] * y1 + p[b + 8, l] * y2
+            c3 = p[b + 9, l] * y0 + p[b + 10, l] * y1 + p[b + 11, l] * y2
+            ry3 = p[rb + 6, l] * y0 + p[rb + 7, l] * y1 + p[rb + 8, l] * y2
+            wbg = p[po + NP_WBG, l]
+            ps = p[po + NP_PS, l]
+            f00, f01, f02, f03 = p[f, l], p[f + 1, l], p[f + 2, l], p[f + 3, l]
+            f10, f11, f12, f13 = p[f + 4, l], p[f + 5, l], p[f + 6, l], p[f + 7, l]
+            f20, f21, f22, f23 = p[f + 8, l], p[f + 9, l], p[f + 10, l], p[f + 11, l]
+            f30, f31, f32, f33 = p[f + 12, l], p[f + 13, l], p[f + 14, l], p[f + 15, l]
+            g0, g1, g2, g3 = p[g, l], p[g + 1, l], p[g + 2, l], p[g + 3, l]
+            h = p[po + NP_TS, l] / p[po + NP_NSUB, l]
+            sgn = 1e5 if u >= 0.0 else -1e5
+            hh = 0.5 * h
+            w6 = h / 6.0
             # w_b'(ξ̂₃, u) u ≈ nl0 + jac (ψ₃ - q2) over this step (ξ̂₃ = ψ₃ + (R y)₃, R y held)
             arg = ps - sgn * (q2 + ry3)
-            if arg > 1.0:
-                sq = math.sqrt(arg)
-                nl0 = wbg * sq * u                                 # [bar/s]
-                jac = -0.5 * sgn * nl0 / arg                       # d(nl)/dξ̂₃ [1/s]
-            else:
-                nl0 = 0.0
-                jac = 0.0
+            live = arg > 1.0
+            sq = math.sqrt(arg if live else 1.0)
+            nl0 = wbg * sq * u if live else 0.0                    # [bar/s]
+            jac = -0.5 * sgn * nl0 / arg if live else 0.0          # d(nl)/dξ̂₃ [1/s]
             # linear in ψ over the step: ψ̇ = F' ψ + c',  F' = F + h₃ jac e₃ᵀ
             k02, k12, k22, k32 = f02 + g0 * jac, f12 + g1 * jac, f22 + g2 * jac, f32 + g3 * jac
             dn = nl0 - jac * q2
@@ -300,26 +313,129 @@ def _observer(p, po, o, s, j, i, y0, y1, y2, u, h, n, advance):
             m1 = d1 + f10 * z0 + f11 * z1 + k12 * z2 + f13 * z3
             m2 = d2 + f20 * z0 + f21 * z1 + k22 * z2 + f23 * z3
             m3 = d3 + f30 * z0 + f31 * z1 + k32 * z2 + f33 * z3
-            q0 += w * (a0 + 2.0 * (b0 + e0) + m0)
-            q1 += w * (a1 + 2.0 * (b1 + e1) + m1)
-            q2 += w * (a2 + 2.0 * (b2 + e2) + m2)
-            q3 += w * (a3 + 2.0 * (b3 + e3) + m3)
-        s[j], s[j + 1], s[j + 2], s[j + 3] = q0, q1, q2, q3
-    # ξ̂ = ψ + R y (6.5)
-    x0 = q0 + p[rb] * y0 + p[rb + 1] * y1 + p[rb + 2] * y2
-    x1 = q1 + p[rb + 3] * y0 + p[rb + 4] * y1 + p[rb + 5] * y2
-    x2 = q2 + p[rb + 6] * y0 + p[rb + 7] * y1 + p[rb + 8] * y2
-    x3 = q3 + p[rb + 9] * y0 + p[rb + 10] * y1 + p[rb + 11] * y2
-    # innovation y - S_i ξ̂ weighted by W_y = diag(1/μ) [DEF-23]
-    v0 = (y0 - x0 - (x3 if i == 0 else 0.0)) * p[po + NP_INVMU]
-    v1 = (y1 - x1 - (x3 if i == 1 else 0.0)) * p[po + NP_INVMU + 1]
-    v2 = (y2 - x2 - (x3 if i == 2 else 0.0)) * p[po + NP_INVMU + 2]
-    return x3, math.sqrt(v0 * v0 + v1 * v1 + v2 * v2), x0, x1, x2
+            go = advance[l] != 0.0 and k < p[po + NP_NSUB, l]
+            s[j, l] = q0 + w6 * (a0 + 2.0 * (b0 + e0) + m0) if go else q0
+            s[j + 1, l] = q1 + w6 * (a1 + 2.0 * (b1 + e1) + m1) if go else q1
+            s[j + 2, l] = q2 + w6 * (a2 + 2.0 * (b2 + e2) + m2) if go else q2
+            s[j + 3, l] = q3 + w6 * (a3 + 2.0 * (b3 + e3) + m3) if go else q3
+    for l in range(nl):
+        y0, y1, y2 = w[in0, l], w[in1, l], w[in2, l]
+        q0, q1, q2, q3 = s[j, l], s[j + 1, l], s[j + 2, l], s[j + 3, l]
+        # ξ̂ = ψ + R y (6.5)
+        x0 = q0 + p[rb, l] * y0 + p[rb + 1, l] * y1 + p[rb + 2, l] * y2
+        x1 = q1 + p[rb + 3, l] * y0 + p[rb + 4, l] * y1 + p[rb + 5, l] * y2
+        x2 = q2 + p[rb + 6, l] * y0 + p[rb + 7, l] * y1 + p[rb + 8, l] * y2
+        x3 = q3 + p[rb + 9, l] * y0 + p[rb + 10, l] * y1 + p[rb + 11, l] * y2
+        # innovation y - S_i ξ̂ weighted by W_y = diag(1/μ) [DEF-23]
+        v0 = (y0 - x0 - (x3 if i == 0 else 0.0)) * p[po + NP_INVMU, l]
+        v1 = (y1 - x1 - (x3 if i == 1 else 0.0)) * p[po + NP_INVMU + 1, l]
+        v2 = (y2 - x2 - (x3 if i == 2 else 0.0)) * p[po + NP_INVMU + 2, l]
+        w[NW_F + i, l] = x3
+        w[NW_R + i, l] = math.sqrt(v0 * v0 + v1 * v1 + v2 * v2)
+        w[NW_X + i, l] = x0 if i == 0 else (x1 if i == 1 else x2)
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, inline="always", error_model="numpy")
+def _alarm(alarm, count, magnitude, mu, release, dwell):
+    """Persistence and hysteresis of one alarm [DEF-22]: the new (alarm, dwell counter)."""
+    cond = magnitude > mu if alarm == 0.0 else magnitude < release * mu
+    count = count + 1.0 if cond else 0.0
+    flip = count >= dwell
+    return (1.0 - alarm if flip else alarm), (0.0 if flip else count)
+
+
+@nb.njit(cache=True, inline="always", error_model="numpy")
+def nuio_bank_lanes(p, po, s, so, y, u_prev, advance, out, oo, w):
+    """One sample of the bank of every lane (column) of a block, in place: propagate,
+    estimate, decide, isolate.
+
+    The only implementation of the bank step: the in-loop controller calls it on its block,
+    :func:`nuio_bank_update` on one column. Every loop runs over the lanes innermost.
+
+    Parameters
+    ----------
+    p : ndarray, shape (P, n)
+        The bank parameters (:meth:`NuioBank.parameters`) in rows ``po:po + N_NUIO_P``.
+    po : int
+        First row of the bank parameters in ``p``.
+    s : ndarray, shape (S, n)
+        Bank state at sample k-1 in rows ``so:so + N_NUIO_S`` (from
+        :func:`nuio_bank_initial_state` at k = 0); overwritten with sample k.
+    so : int
+        First row of the bank state in ``s``.
+    y : ndarray, shape (3, n)
+        Measurement at sample k [m, m/s, Pa].
+    u_prev : ndarray, shape (n,)
+        Command applied over [t_{k-1}, t_k), V.
+    advance : ndarray, shape (n,)
+        Nonzero in the lanes with an elapsed sample; 0 at k = 0, where only the outputs and
+        the decision are computed.
+    out : ndarray, shape (L, n)
+        Rows ``oo:oo + N_NUIO_OUT`` are written with the outputs at sample k (layout ``NO_*``,
+        SI; see :data:`NUIO_OUTPUTS`).
+    oo : int
+        First output row in ``out``.
+    w : ndarray, shape (W, n), W >= N_NUIO_W
+        Workspace; rows ``0:N_NUIO_W`` are overwritten.
+    """
+    nl = y.shape[1]
+    for l in range(nl):
+        w[NW_Y, l] = y[0, l] * 1e3
+        w[NW_Y + 1, l] = y[1, l] * 1e3
+        w[NW_Y + 2, l] = y[2, l] * 1e-5
+    # NUIO 3, then 2, then 1: with input compensation a later NUIO uses the earlier estimates;
+    # NP_COMP bit 0: NUIO1 inputs, bit 1: NUIO2 input (SPEC §5.4.8 (iii))
+    _observer_lanes(p, po, po + NP_OBS + 2 * OBS_WIDTH, s, so + 8, 2, w, NW_Y, NW_Y + 1, NW_Y + 2, u_prev, advance)
+    for l in range(nl):
+        comp = int(p[po + NP_COMP, l])
+        y2 = w[NW_Y + 2, l]
+        w[NW_Y2V, l] = y2 - w[NW_F + 2, l] if ((comp & 2) != 0 and s[so + NS_ALARM + 2, l] != 0.0) else y2
+    _observer_lanes(p, po, po + NP_OBS + OBS_WIDTH, s, so + 4, 1, w, NW_Y, NW_Y + 1, NW_Y2V, u_prev, advance)
+    for l in range(nl):
+        comp1 = (int(p[po + NP_COMP, l]) & 1) != 0
+        y1, y2 = w[NW_Y + 1, l], w[NW_Y + 2, l]
+        w[NW_Y1C, l] = y1 - w[NW_F + 1, l] if (comp1 and s[so + NS_ALARM + 1, l] != 0.0) else y1
+        w[NW_Y2C, l] = y2 - w[NW_F + 2, l] if (comp1 and s[so + NS_ALARM + 2, l] != 0.0) else y2
+    _observer_lanes(p, po, po + NP_OBS, s, so, 0, w, NW_Y, NW_Y1C, NW_Y2C, u_prev, advance)
+    for l in range(nl):
+        f1, f2, f3 = w[NW_F, l], w[NW_F + 1, l], w[NW_F + 2, l]
+        r1, r2, r3 = w[NW_R, l], w[NW_R + 1, l], w[NW_R + 2, l]
+        out[oo + NO_X1, l] = w[NW_X, l] * 1e-3
+        out[oo + NO_X2, l] = w[NW_X + 1, l] * 1e-3
+        out[oo + NO_X3, l] = w[NW_X + 2, l] * 1e5
+        out[oo + NO_FHAT, l] = f1 * 1e-3
+        out[oo + NO_FHAT + 1, l] = f2 * 1e-3
+        out[oo + NO_FHAT + 2, l] = f3 * 1e5
+        out[oo + NO_RES, l] = r1
+        out[oo + NO_RES + 1, l] = r2
+        out[oo + NO_RES + 2, l] = r3
+        # detection with persistence and hysteresis [DEF-22], on |f̂_si| [RES-23]
+        dwell = p[po + NP_DWELL, l]
+        release = p[po + NP_RELEASE, l]
+        a1, c1 = _alarm(s[so + NS_ALARM, l], s[so + NS_COUNT, l], abs(f1), p[po + NP_MU, l], release, dwell)
+        a2, c2 = _alarm(s[so + NS_ALARM + 1, l], s[so + NS_COUNT + 1, l], abs(f2), p[po + NP_MU + 1, l],
+                        release, dwell)
+        a3, c3 = _alarm(s[so + NS_ALARM + 2, l], s[so + NS_COUNT + 2, l], abs(f3), p[po + NP_MU + 2, l],
+                        release, dwell)
+        s[so + NS_ALARM, l], s[so + NS_ALARM + 1, l], s[so + NS_ALARM + 2, l] = a1, a2, a3
+        s[so + NS_COUNT, l], s[so + NS_COUNT + 1, l], s[so + NS_COUNT + 2, l] = c1, c2, c3
+        out[oo + NO_ALARM, l] = a1
+        out[oo + NO_ALARM + 1, l] = a2
+        out[oo + NO_ALARM + 2, l] = a3
+        # isolation by innovation consistency [DEF-23]: exactly one alarmed NUIO consistent
+        ok1 = a1 != 0.0 and r1 < p[po + NP_RHO, l]
+        ok2 = a2 != 0.0 and r2 < p[po + NP_RHO + 1, l]
+        ok3 = a3 != 0.0 and r3 < p[po + NP_RHO + 2, l]
+        n_ok = (1 if ok1 else 0) + (1 if ok2 else 0) + (1 if ok3 else 0)
+        single = 1.0 if ok1 else (2.0 if ok2 else 3.0)
+        alarmed = a1 != 0.0 or a2 != 0.0 or a3 != 0.0
+        out[oo + NO_ISO, l] = (single if n_ok == 1 else float(ISOLATED_UNISOLABLE)) if alarmed \
+            else float(ISOLATED_NONE)
+
+
+@nb.njit(cache=True, error_model="numpy")
 def nuio_bank_update(p, s, y, u_prev, out, advance=True):
-    """One sample of the bank, in place: propagate, estimate, decide, isolate.
+    """One sample of the bank, in place: :func:`nuio_bank_lanes` on one column.
 
     Parameters
     ----------
@@ -338,75 +454,16 @@ def nuio_bank_update(p, s, y, u_prev, out, advance=True):
     advance : bool
         False at k = 0 (no elapsed sample): only the outputs and the decision are computed.
     """
-    nuio_bank_update_at(p, 0, s, 0, y, u_prev, out, 0, advance)
+    col = np.empty((N_NUIO_W + 5, 1))
+    col[N_NUIO_W, 0], col[N_NUIO_W + 1, 0], col[N_NUIO_W + 2, 0] = y[0], y[1], y[2]
+    col[N_NUIO_W + 3, 0] = u_prev
+    col[N_NUIO_W + 4, 0] = 1.0 if advance else 0.0
+    nuio_bank_lanes(np.ascontiguousarray(p).reshape((p.size, 1)), 0, s.reshape((s.size, 1)), 0,
+                    col[N_NUIO_W:N_NUIO_W + 3], col[N_NUIO_W + 3], col[N_NUIO_W + 4],
+                    out.reshape((out.size, 1)), 0, col)
 
 
-@nb.njit(cache=True, inline="always")
-def nuio_bank_update_at(p, po, s, so, y, u_prev, out, oo, advance):
-    """:func:`nuio_bank_update` on the bank stored at p[po:], s[so:], out[oo:] (no array views:
-    the in-loop controller passes its own vectors with offsets)."""
-    n = int(p[po + NP_NSUB])
-    h = p[po + NP_TS] / n
-    y0 = y[0] * 1e3
-    y1 = y[1] * 1e3
-    y2 = y[2] * 1e-5
-    # NUIO 3, then 2, then 1: with input compensation a later NUIO uses the earlier estimates
-    comp = int(p[po + NP_COMP])          # bit 0: NUIO1 inputs, bit 1: NUIO2 input (SPEC §5.4.8 (iii))
-    f3, r3, _, _, xp = _observer(p, po, po + NP_OBS + 2 * OBS_WIDTH, s, so + 8, 2, y0, y1, y2, u_prev, h, n, advance)
-    y2v = y2 - f3 if ((comp & 2) != 0 and s[so + NS_ALARM + 2] != 0.0) else y2
-    f2, r2, _, xv, _ = _observer(p, po, po + NP_OBS + OBS_WIDTH, s, so + 4, 1, y0, y1, y2v, u_prev, h, n, advance)
-    y1c, y2c = y1, y2
-    if (comp & 1) != 0:
-        if s[so + NS_ALARM + 1] != 0.0:
-            y1c = y1 - f2
-        if s[so + NS_ALARM + 2] != 0.0:
-            y2c = y2 - f3
-    f1, r1, xq, _, _ = _observer(p, po, po + NP_OBS, s, so + 0, 0, y0, y1c, y2c, u_prev, h, n, advance)
-    out[oo + NO_X1] = xq * 1e-3
-    out[oo + NO_X2] = xv * 1e-3
-    out[oo + NO_X3] = xp * 1e5
-    out[oo + NO_FHAT] = f1 * 1e-3
-    out[oo + NO_FHAT + 1] = f2 * 1e-3
-    out[oo + NO_FHAT + 2] = f3 * 1e5
-    out[oo + NO_RES] = r1
-    out[oo + NO_RES + 1] = r2
-    out[oo + NO_RES + 2] = r3
-    # detection with persistence and hysteresis [DEF-22], on |f̂_si| [RES-23]
-    dwell = p[po + NP_DWELL]
-    n_alarm = 0
-    for i in range(3):
-        a = s[so + NS_ALARM + i]
-        mu = p[po + NP_MU + i]
-        mag = abs(f1 if i == 0 else (f2 if i == 1 else f3))
-        cond = mag > mu if a == 0.0 else mag < p[po + NP_RELEASE] * mu
-        if cond:
-            s[so + NS_COUNT + i] += 1.0
-        else:
-            s[so + NS_COUNT + i] = 0.0
-        if s[so + NS_COUNT + i] >= dwell:
-            a = 1.0 - a
-            s[so + NS_ALARM + i] = a
-            s[so + NS_COUNT + i] = 0.0
-        if a != 0.0:
-            n_alarm += 1
-        out[oo + NO_ALARM + i] = a
-    # isolation by innovation consistency [DEF-23]
-    if n_alarm == 0:
-        iso = ISOLATED_NONE
-    else:
-        cand = -1
-        ok = True
-        for i in range(3):
-            ri = r1 if i == 0 else (r2 if i == 1 else r3)
-            if s[so + NS_ALARM + i] != 0.0 and ri < p[po + NP_RHO + i]:
-                if cand >= 0:
-                    ok = False
-                cand = i
-        iso = cand + 1 if (cand >= 0 and ok) else ISOLATED_UNISOLABLE
-    out[oo + NO_ISO] = iso
-
-
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def nuio_bank_step(p, state, y, u_prev):
     """Pure form of :func:`nuio_bank_update` (k ≥ 1).
 
@@ -422,7 +479,7 @@ def nuio_bank_step(p, state, y, u_prev):
     return s, out
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def _replay(p, s, y, u, out):
     nuio_bank_update(p, s, y[0], 0.0, out[0], False)
     for k in range(1, y.shape[0]):
