@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import resource
 import statistics
 import time
 from concurrent.futures import ProcessPoolExecutor
@@ -45,10 +46,12 @@ def scenarios(n: int, controller: str, duration_s: float, seed: int = 0):
     return out
 
 
-def time_batch(scs, record_interval_s) -> float:
-    t0 = time.process_time()
+def time_batch(scs, record_interval_s) -> tuple[float, float]:
+    """(user, system) CPU seconds of one simulate call."""
+    r0 = resource.getrusage(resource.RUSAGE_SELF)
     simulate(scs, record_interval_s=record_interval_s)
-    return time.process_time() - t0
+    r1 = resource.getrusage(resource.RUSAGE_SELF)
+    return r1.ru_utime - r0.ru_utime, r1.ru_stime - r0.ru_stime
 
 
 def _pool_task(args):
@@ -100,11 +103,13 @@ def main() -> None:
         args.record_interval = None
 
     simulate(scenarios(2, args.controller, 0.01), record_interval_s=None)  # compile / load the cache
-    per_run = []
+    per_run, sys_per_run = [], []
     for r in range(args.repeats):
-        cpu = time_batch(scenarios(args.runs, args.controller, args.duration, seed=r), args.record_interval)
-        per_run.append(cpu / args.runs)
-        print(f"repeat {r}: {cpu:.2f} s CPU for {args.runs} runs -> {per_run[-1] * 1e3:.1f} ms/run")
+        user, system = time_batch(scenarios(args.runs, args.controller, args.duration, seed=r), args.record_interval)
+        per_run.append((user + system) / args.runs)
+        sys_per_run.append(system / args.runs)
+        print(f"repeat {r}: {user + system:.2f} s CPU ({system:.2f} s system) for {args.runs} runs -> "
+              f"{per_run[-1] * 1e3:.1f} ms/run")
     med = statistics.median(per_run)
 
     with ProcessPoolExecutor(args.workers) as pool:
@@ -122,7 +127,8 @@ def main() -> None:
     print()
     print(f"controller {args.controller}, {args.duration:g} s per run, batches of {args.runs}, "
           f"recorded every {args.record_interval or 'controller sample'} s")
-    print(f"compiled simulator: median {med * 1e3:.1f} ms CPU per run ({1 / med:.1f} runs/s per core)")
+    print(f"compiled simulator: median {med * 1e3:.1f} ms CPU per run ({1 / med:.1f} runs/s per core), of which "
+          f"{statistics.median(sys_per_run) * 1e3:.1f} ms system time (the kernel zeroing the recorded output's pages)")
     print(f"process pool, {args.workers} workers: {done / wall:.1f} runs/s wall")
     print(f"naive baseline (Python controller + solve_ivp Radau restarted every sample): "
           f"{base_per_run:.1f} s CPU per run (measured on {args.baseline_duration:g} s, scaled)")
