@@ -129,7 +129,7 @@ class _Ch4Base(Controller):
     derivatives: str = "soed"
     soed_lipschitz_m_s3: float = 300.0
     soed_substeps: int = 10
-    fdtde_threshold_m_s3: float = 8620.0
+    fdtde_threshold_m_s3: float = 8580.0
     fdtde_dwell_s: float = 0.02
     fdtde_arm_s: float = 1.0
     soed_reset_speed_m_s: float = 4.0
@@ -501,7 +501,7 @@ class Ch4Bctde(_Ch4Base):
     kb1_per_s: float = 15.0
     kb2_per_s: float = 100.0
     kb3_per_s: float = 20.0
-    fdtde_threshold_m_s3: float = 8510.0
+    fdtde_threshold_m_s3: float = 8520.0
 
     name: ClassVar[str] = "ch4-bctde"
     state_names: ClassVar[tuple[str, ...]] = ("chi0", "chi1", "chi2", "psi3_prev", "L3_prev", "x3_prev",
