@@ -150,3 +150,16 @@ def test_ch6_lane_kernel_gives_the_bits_of_the_scalar_kernel(lanes, scalar):
     # not vacuous: the runs differ and the bank alarms
     assert not np.array_equal(fast["position_m"][0], fast["position_m"][1])
     assert np.any(fast["nuio_alarm_position"] != 0.0)
+
+
+def test_block_with_different_references_equals_runs_one_by_one():
+    """A block whose runs do not share the reference takes the per-run reference path."""
+    refs = ["ch4", {"kind": "sine", "amplitude_m": 0.005, "frequency_hz": 1.0}, "ch4"]
+    scs = [scenario_from_dict({"duration_s": 0.4, "controller": "ch4-proposed", "disturbance": "light",
+                               "sensors": "realistic", "seed": i, "reference": ref}) for i, ref in enumerate(refs)]
+    batch = simulate(scs)
+    for i, sc in enumerate(scs):
+        solo = simulate(sc)
+        for name, arr in batch.signals.items():
+            assert np.array_equal(arr[i], solo.signals[name][0], equal_nan=True), (i, name)
+    assert not np.array_equal(batch["reference_position_m"][0], batch["reference_position_m"][1])
