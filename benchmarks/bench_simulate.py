@@ -2,8 +2,9 @@
 
 The compiled simulator runs batches of ``--runs`` scenarios (30 s of C4-S2-like runs with
 randomised leakage onset and size, light disturbances, realistic sensor noise) and reports
-the median over ``--repeats`` of the CPU time per run, runs/s per core and on every core of
-the machine (process pool). Numba compilation is done (and cached) before timing.
+the median over ``--repeats`` of the CPU time per run (user + system; the system part, the
+kernel zeroing the recorded output's pages, is printed apart), runs/s per core and on every
+core of the machine (process pool). Numba compilation is done (and cached) before timing.
 
 The naive baseline is the same loop as the thesis's Simulink model is usually rebuilt in
 Python: the controller stepped in Python and the plant integrated by scipy ``solve_ivp``
