@@ -116,17 +116,6 @@ def _sensor_fault_step(t, h, tm, sf, ft, n_faults):
 
 
 @nb.njit(cache=True, inline="always")
-def _leak_in(t0, t1, ft_all, r, n_faults, dp, lane):
-    """Is a leakage (fault or disturbance) present anywhere in [t0, t1) for run ``r``?"""
-    if dp[DP_LEAK, lane] != 0.0 and t1 > dp[DP_LEAK_START, lane]:
-        return True
-    for i in range(n_faults):
-        if ft_all[r, i, FT_KIND] == KIND_LEAKAGE and t1 > ft_all[r, i, FT_ONSET] and t0 < ft_all[r, i, FT_END]:
-            return True
-    return False
-
-
-@nb.njit(cache=True, inline="always")
 def _splitmix64(state):
     """Advance a splitmix64 state; return (new state, uniform in (0, 1))."""
     state = (state + np.uint64(0x9E3779B97F4A7C15)) & np.uint64(0xFFFFFFFFFFFFFFFF)
