@@ -47,6 +47,14 @@ def _runs(controller, n, duration_s=0.6):
     return out
 
 
+def _assert_runs_equal_solo(batch, scenarios, indices):
+    """Runs ``indices`` of ``batch`` have the bits of the same scenarios simulated alone."""
+    for i in indices:
+        solo = simulate(scenarios[i])
+        for name, arr in batch.signals.items():
+            assert np.array_equal(arr[i], solo.signals[name][0], equal_nan=True), (i, name)
+
+
 def _with(controller_obj, scenarios):
     from dataclasses import replace
     return [replace(sc, controller=controller_obj) for sc in scenarios]
@@ -67,11 +75,7 @@ def test_lane_kernel_gives_the_bits_of_the_scalar_kernel(lanes, scalar):
 
 def test_batch_across_block_boundaries_equals_runs_one_by_one():
     scs = _runs("ch4-proposed", BLOCK + 5, duration_s=0.5)
-    batch = simulate(scs)
-    for i in (0, 1, 2, BLOCK - 1, BLOCK, BLOCK + 4):
-        solo = simulate(scs[i])
-        for name, arr in batch.signals.items():
-            assert np.array_equal(arr[i], solo.signals[name][0], equal_nan=True), (i, name)
+    _assert_runs_equal_solo(simulate(scs), scs, (0, 1, 2, BLOCK - 1, BLOCK, BLOCK + 4))
 
 
 def test_controller_step_is_the_lane_kernel_on_one_column():
@@ -158,8 +162,5 @@ def test_block_with_different_references_equals_runs_one_by_one():
     scs = [scenario_from_dict({"duration_s": 0.4, "controller": "ch4-proposed", "disturbance": "light",
                                "sensors": "realistic", "seed": i, "reference": ref}) for i, ref in enumerate(refs)]
     batch = simulate(scs)
-    for i, sc in enumerate(scs):
-        solo = simulate(sc)
-        for name, arr in batch.signals.items():
-            assert np.array_equal(arr[i], solo.signals[name][0], equal_nan=True), (i, name)
+    _assert_runs_equal_solo(batch, scs, range(len(scs)))
     assert not np.array_equal(batch["reference_position_m"][0], batch["reference_position_m"][1])
