@@ -422,8 +422,9 @@ def _plan_steps(ls, fts, dp, rot, t, t_end, ts, n_sub, n_sub_leak):
 
 
 @nb.njit(cache=True, error_model="numpy")
-def _divergence(ls, pp, u_prev, p_limit_factor, y_limit, reason):
-    """Every run's divergence code after a sample: 1 non-finite, 2 pressure, 3 position, 0 none."""
+def _divergence(ls, pp, u_prev, active, p_limit_factor, y_limit, reason):
+    """Every active run's divergence code after a sample: 1 non-finite, 2 pressure, 3 position,
+    0 none (and 0 for runs already stopped, whose state is no longer looked at)."""
     f = ls.reshape(ls.size)
     nl = pp.shape[1]
     any_ = 0
@@ -433,6 +434,7 @@ def _divergence(ls, pp, u_prev, p_limit_factor, y_limit, reason):
         code = 0 if finite else 1
         code = 2 if code == 0 and abs(x3) > p_limit_factor * pp[PP_PS, l] else code
         code = 3 if code == 0 and abs(x1) > y_limit else code
+        code = code if active[l] else 0
         reason[l] = code
         any_ = max(any_, code)
     return any_
@@ -467,7 +469,7 @@ def _simulate_batch(kernel, lane_kernel, use_lanes, pp_all, dp_all, ft_all, nf_a
         # the lane kernel's (field, run) parameters and state; the scalar kernel's rows
         cp_l = _columns(cp_all, b0, b1) if use_lanes else np.empty((0, 0))
         cs_l = _columns(cs_all, b0, b1) if use_lanes else np.empty((0, 0))
-        cs = cs_all[b0:b1].copy()
+        cs = np.empty((0, 0)) if use_lanes else cs_all[b0:b1].copy()
         log_l = np.zeros((max(n_log, 1), nl))
         y_l = np.empty((3, nl))
         ref_l = np.empty((4, nl))
@@ -628,10 +630,10 @@ def _simulate_batch(kernel, lane_kernel, use_lanes, pp_all, dp_all, ft_all, nf_a
                                                nf_all[b0 + l])
                 _rk4_lanes(ls, pp, dp)
             # -- divergence: stop the run, NaN its remaining record
-            if _divergence(ls, pp, u_prev, p_limit_factor, y_limit, reason) == 0:
+            if _divergence(ls, pp, u_prev, active, p_limit_factor, y_limit, reason) == 0:
                 continue
             for l in range(nl):
-                if not active[l] or reason[l] == 0:
+                if reason[l] == 0:
                     continue
                 r = b0 + l
                 active[l] = False

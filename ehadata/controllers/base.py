@@ -44,8 +44,8 @@ with one column per run: ``y`` (3, n), ``ref`` (4, n), ``params`` (P, n), ``stat
 ``x_true``: the simulator uses the scalar kernel when :attr:`Controller.uses_true_state`).
 Its loops should run over the runs innermost. Each run's result must not depend on the
 other columns, and the scalar kernel should be the lane kernel on one column (as the
-chapter-4 family does with :func:`ehadata.controllers.ch4.one_lane`), so that both give the
-same bits.
+chapter-4 and chapter-6 families do with :func:`on_one_column`), so that both give the same
+bits.
 """
 
 from __future__ import annotations
@@ -87,6 +87,17 @@ def compiled_kernel(cls) -> nb.core.registry.CPUDispatcher:
 def no_lane_kernel(t, y, ref, u_prev, params, state, log, u):
     """Stands in for the lane kernel of a controller that has none (the simulator then calls
     the scalar kernel run by run and never this)."""
+
+
+@nb.njit(cache=True, inline="always", error_model="numpy")
+def on_one_column(lane_kernel, t, y, ref, u_prev, params, state, log):
+    """A lane kernel on one run's vectors: the scalar kernel of a controller that has a lane
+    kernel (same arithmetic, so the same bits as that run in a block)."""
+    u = np.empty(2)
+    u[1] = u_prev
+    lane_kernel(t, y.reshape((3, 1)), ref.reshape((4, 1)), u[1:], params.reshape((params.size, 1)),
+                state.reshape((state.size, 1)), log.reshape((log.size, 1)), u[:1])
+    return u[0]
 
 
 def compiled_lane_kernel(cls) -> nb.core.registry.CPUDispatcher | None:

@@ -35,7 +35,7 @@ import numba as nb
 import numpy as np
 
 from ehadata import vecmath as vm
-from ehadata.controllers.base import LANE_KERNEL_SIGNATURE, Controller, non_negative, positive
+from ehadata.controllers.base import LANE_KERNEL_SIGNATURE, Controller, non_negative, on_one_column, positive
 from ehadata.errors import bad_value
 from ehadata.result import SignalSpec
 
@@ -194,11 +194,12 @@ def wb(pa, ps, x3, sign):
 
 
 @nb.njit(cache=True, inline="always", error_model="numpy")
-def lie3(p, lane, x2, x3):
-    """L^3_phi xi = ((B/m)^2 - w_a p_b) x2 - w_a (B/m + p_c) x3 (4.7)."""
-    bm = p[C_BM, lane]
-    wa = p[C_WA, lane]
-    return (bm * bm - wa * p[C_PB, lane]) * x2 - wa * (bm + p[C_PC, lane]) * x3
+def lie3(bm, wa, pb, pc, x2, x3):
+    """L^3_phi xi = ((B/m)^2 - w_a p_b) x2 - w_a (B/m + p_c) x3 (4.7).
+
+    Scalars only: an inlined helper that takes arrays adds reference counting to the loops
+    over runs (and stops their vectorisation)."""
+    return (bm * bm - wa * pb) * x2 - wa * (bm + pc) * x3
 
 
 @nb.njit(cache=True, inline="always", error_model="numpy")
@@ -251,7 +252,7 @@ def front_end(t, y, u_prev, p, s, log, psi1):
         k = s[S_K, l]
         wa = p[C_WA, l]
         phi1 = psi3 + p[C_BM, l] * psi2 - wa * x3
-        L3 = lie3(p, l, psi2, x3)
+        L3 = lie3(p[C_BM, l], wa, p[C_PB, l], p[C_PC, l], psi2, x3)
         # auxiliary input realised over the last sample (4.9): v_rho = L3 + w_a w_b u
         v_prev = s[S_L3_PREV, l] + wa * wb(p[C_PA, l], p[C_PS, l], s[S_X3_PREV, l], u_prev[l]) * u_prev[l]
         # tde_jerk = "pressure" (not the thesis): the rate of phi1 low-passed, plus the hydraulics
@@ -277,10 +278,10 @@ def front_end(t, y, u_prev, p, s, log, psi1):
 
 
 @nb.njit(cache=True, inline="always", error_model="numpy")
-def invert(p, lane, v, L3, x3):
-    """u = (v - L3) / (w_a w_b(x3, sgn(v - L3))) (4.27) with RES-5."""
+def invert(wa, pa, ps, v, L3, x3):
+    """u = (v - L3) / (w_a w_b(x3, sgn(v - L3))) (4.27) with RES-5 (scalars, as :func:`lie3`)."""
     num = v - L3
-    return num / (p[C_WA, lane] * wb(p[C_PA, lane], p[C_PS, lane], x3, num))
+    return num / (wa * wb(pa, ps, x3, num))
 
 
 @nb.njit(cache=True, inline="always", error_model="numpy")
@@ -293,11 +294,7 @@ def one_lane(kernel, t, y, ref, x_true, u_prev, p, s, log):
         s[S_CHI0] = y[0]
         s[S_CHI1] = x_true[1]
         s[S_CHI2] = x_true[3]
-    u = np.empty(2)
-    u[1] = u_prev
-    kernel(t, y.reshape((3, 1)), ref.reshape((4, 1)), u[1:], p.reshape((p.size, 1)), s.reshape((s.size, 1)),
-           log.reshape((log.size, 1)), u[:1])
-    return u[0]
+    return on_one_column(kernel, t, y, ref, u_prev, p, s, log)
 
 
 # ----------------------------------------------------------------------------- proposed
@@ -328,7 +325,7 @@ def _proposed_lanes(t, y, ref, u_prev, p, s, log, u):
         log[4, l] = surf
         log[5, l] = eta
         log[6, l] = v
-        u[l] = invert(p, l, v, s[S_L3_PREV, l], y[2, l])
+        u[l] = invert(p[C_WA, l], p[C_PA, l], p[C_PS, l], v, s[S_L3_PREV, l], y[2, l])
 
 
 @nb.njit(cache=True, error_model="numpy")
@@ -480,7 +477,7 @@ def _bctde_lanes(t, y, ref, u_prev, p, s, log, u):
         z3 = psi3 - a2
         a2dot = ref[3, l] - kb1 * (psi3 - ref[2, l]) - kb2 * (psi3 - a1dot) - (psi2 - ref[1, l])
         v = a2dot - kb3 * z3 - z2 - log[0, l]
-        u[l] = invert(p, l, v, s[S_L3_PREV, l], y[2, l])
+        u[l] = invert(p[C_WA, l], p[C_PA, l], p[C_PS, l], v, s[S_L3_PREV, l], y[2, l])
 
 
 @nb.njit(cache=True, error_model="numpy")

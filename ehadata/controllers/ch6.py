@@ -42,7 +42,7 @@ from typing import ClassVar
 import numba as nb
 import numpy as np
 
-from ehadata.controllers.base import LANE_KERNEL_SIGNATURE, Controller, positive
+from ehadata.controllers.base import LANE_KERNEL_SIGNATURE, Controller, on_one_column, positive
 from ehadata.errors import bad_value
 from ehadata.observers.eso import (ES_PHI1, ES_PHI2, N_ESO_P, N_ESO_S, EsoGains, eso_initial_state, eso_lanes,
                                    eso_parameters, valve_gain)
@@ -194,11 +194,7 @@ def _ch6_lanes(t, y, ref, u_prev, p, s, log, u):
 @nb.njit(cache=True, error_model="numpy")
 def _ch6_kernel(t, y, ref, x_true, u_prev, p, s, log):
     """The scalar controller contract: :func:`_ch6_lanes` on one run's vectors (same bits)."""
-    u = np.empty(2)
-    u[1] = u_prev
-    _ch6_lanes(t, y.reshape((3, 1)), ref.reshape((4, 1)), u[1:], p.reshape((p.size, 1)), s.reshape((s.size, 1)),
-               log.reshape((log.size, 1)), u[:1])
-    return u[0]
+    return on_one_column(_ch6_lanes, t, y, ref, u_prev, p, s, log)
 
 
 @dataclass(frozen=True, kw_only=True)

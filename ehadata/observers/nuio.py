@@ -245,6 +245,16 @@ N_NUIO_W = 15
 
 
 @nb.njit(cache=True, inline="always", error_model="numpy")
+def _affine4(d, fm, z0, z1, z2, z3):
+    """``d + F z`` for a 4-vector, ``F`` row-major in the 16-tuple ``fm`` (tuples, not arrays,
+    so that inlining adds no reference counting to the loop over runs)."""
+    return (d[0] + fm[0] * z0 + fm[1] * z1 + fm[2] * z2 + fm[3] * z3,
+            d[1] + fm[4] * z0 + fm[5] * z1 + fm[6] * z2 + fm[7] * z3,
+            d[2] + fm[8] * z0 + fm[9] * z1 + fm[10] * z2 + fm[11] * z3,
+            d[3] + fm[12] * z0 + fm[13] * z1 + fm[14] * z2 + fm[15] * z3)
+
+
+@nb.njit(cache=True, inline="always", error_model="numpy")
 def _observer_lanes(p, po, o, s, j, i, w, in0, in1, in2, u_prev, advance):
     """Advance NUIO_i (parameter block at row ``o``, state in rows ``j:j+4``) of every lane by
     RK4 with y (scaled, workspace rows ``in0``, ``in1``, ``in2``) and u held, then write
@@ -294,25 +304,12 @@ def _observer_lanes(p, po, o, s, j, i, w, in0, in1, in2, u_prev, advance):
             k02, k12, k22, k32 = f02 + g0 * jac, f12 + g1 * jac, f22 + g2 * jac, f32 + g3 * jac
             dn = nl0 - jac * q2
             d0, d1, d2, d3 = c0 + g0 * dn, c1 + g1 * dn, c2 + g2 * dn, c3 + g3 * dn
-            a0 = d0 + f00 * q0 + f01 * q1 + k02 * q2 + f03 * q3
-            a1 = d1 + f10 * q0 + f11 * q1 + k12 * q2 + f13 * q3
-            a2 = d2 + f20 * q0 + f21 * q1 + k22 * q2 + f23 * q3
-            a3 = d3 + f30 * q0 + f31 * q1 + k32 * q2 + f33 * q3
-            z0, z1, z2, z3 = q0 + hh * a0, q1 + hh * a1, q2 + hh * a2, q3 + hh * a3
-            b0 = d0 + f00 * z0 + f01 * z1 + k02 * z2 + f03 * z3
-            b1 = d1 + f10 * z0 + f11 * z1 + k12 * z2 + f13 * z3
-            b2 = d2 + f20 * z0 + f21 * z1 + k22 * z2 + f23 * z3
-            b3 = d3 + f30 * z0 + f31 * z1 + k32 * z2 + f33 * z3
-            z0, z1, z2, z3 = q0 + hh * b0, q1 + hh * b1, q2 + hh * b2, q3 + hh * b3
-            e0 = d0 + f00 * z0 + f01 * z1 + k02 * z2 + f03 * z3
-            e1 = d1 + f10 * z0 + f11 * z1 + k12 * z2 + f13 * z3
-            e2 = d2 + f20 * z0 + f21 * z1 + k22 * z2 + f23 * z3
-            e3 = d3 + f30 * z0 + f31 * z1 + k32 * z2 + f33 * z3
-            z0, z1, z2, z3 = q0 + h * e0, q1 + h * e1, q2 + h * e2, q3 + h * e3
-            m0 = d0 + f00 * z0 + f01 * z1 + k02 * z2 + f03 * z3
-            m1 = d1 + f10 * z0 + f11 * z1 + k12 * z2 + f13 * z3
-            m2 = d2 + f20 * z0 + f21 * z1 + k22 * z2 + f23 * z3
-            m3 = d3 + f30 * z0 + f31 * z1 + k32 * z2 + f33 * z3
+            d = (d0, d1, d2, d3)
+            fm = (f00, f01, k02, f03, f10, f11, k12, f13, f20, f21, k22, f23, f30, f31, k32, f33)
+            a0, a1, a2, a3 = _affine4(d, fm, q0, q1, q2, q3)
+            b0, b1, b2, b3 = _affine4(d, fm, q0 + hh * a0, q1 + hh * a1, q2 + hh * a2, q3 + hh * a3)
+            e0, e1, e2, e3 = _affine4(d, fm, q0 + hh * b0, q1 + hh * b1, q2 + hh * b2, q3 + hh * b3)
+            m0, m1, m2, m3 = _affine4(d, fm, q0 + h * e0, q1 + h * e1, q2 + h * e2, q3 + h * e3)
             go = advance[l] != 0.0 and k < p[po + NP_NSUB, l]
             s[j, l] = q0 + w6 * (a0 + 2.0 * (b0 + e0) + m0) if go else q0
             s[j + 1, l] = q1 + w6 * (a1 + 2.0 * (b1 + e1) + m1) if go else q1
