@@ -31,6 +31,7 @@ block = single run).
 from __future__ import annotations
 
 import math
+import mmap
 from collections.abc import Collection, Sequence
 from dataclasses import dataclass
 
@@ -177,13 +178,14 @@ R_X, R_Y, R_U, R_REF, R_MAG, R_ACT, R_LOG = 0, 3, 6, 7, 8, 14, 20
 
 
 @nb.njit(cache=True)
-def _flush_records(buf, count, j0, b0, last_rec, x_rec_all, y_rec_all, u_rec_all, r_rec_all, mag_rec_all,
+def _flush_records(buf, count, j0, b0, out_row, last_rec, x_rec_all, y_rec_all, u_rec_all, r_rec_all, mag_rec_all,
                    act_rec_all, log_rec_all):
     """Copy the block's ``count`` buffered records (records ``j0...``) to the outputs, each run
-    up to its last recorded sample ``last_rec`` (a diverged run's later records stay NaN)."""
+    to its output row ``out_row`` and up to its last recorded sample ``last_rec`` (a diverged
+    run's later records stay NaN)."""
     n_log = log_rec_all.shape[2]
     for l in range(buf.shape[2]):
-        r = b0 + l
+        r = out_row[b0 + l]
         n = min(count, last_rec[l] - j0 + 1)
         for jj in range(n):
             j = j0 + jj
@@ -352,7 +354,8 @@ _SIMULATE_SIGNATURE = _T.void(
     _T.float64[:, ::1], _T.float64[:, ::1], _T.float64[:, ::1], _T.float64[:, ::1], _T.float64[:, ::1],
     _T.uint64[::1], _T.int64, _T.float64, _T.int64, _T.int64, _T.int64, _T.float64, _T.float64, _T.float64,
     _T.boolean, _T.float64[:, :, ::1], _T.float64[:, :, ::1], _T.float64[:, ::1], _T.float64[:, ::1],
-    _T.float64[:, :, ::1], _T.int8[:, :, ::1], _T.float64[:, :, ::1], _T.int8[::1], _T.float64[::1], _T.int8[::1])
+    _T.float64[:, :, ::1], _T.int8[:, :, ::1], _T.float64[:, :, ::1], _T.int8[::1], _T.float64[::1], _T.int8[::1],
+    _T.int64[::1])
 
 
 @nb.njit(cache=True)
@@ -444,11 +447,12 @@ def _divergence(ls, pp, u_prev, active, p_limit_factor, y_limit, reason):
 def _simulate_batch(kernel, lane_kernel, use_lanes, pp_all, dp_all, ft_all, nf_all, ev_all, sp_all, rp_all, cp_all,
                     cs_all, x0_all, seeds, n_samples, ts, n_sub, n_sub_leak, rec_every, u_max, p_limit_factor,
                     y_limit, need_truth, x_rec_all, y_rec_all, u_rec_all, r_rec_all, mag_rec_all, act_rec_all,
-                    log_rec_all, status, div_t, div_reason):
+                    log_rec_all, status, div_t, div_reason, out_row):
     """Simulate every run of the batch, in blocks of :data:`BLOCK` runs advanced in lock-step:
     measurement, control (the lane kernel on the whole block when ``use_lanes``, else the
     scalar kernel run by run) and the held-command plant integration, sample by sample. Each
-    run's arithmetic is the same whatever block it is in, so a batch equals its runs one by one."""
+    run's arithmetic is the same whatever block it is in, so a batch equals its runs one by one.
+    Run ``r`` of the inputs is recorded in row ``out_row[r]`` of the record arrays."""
     n_runs = x0_all.shape[0]
     n_ft = ft_all.shape[1]
     n_log = log_rec_all.shape[2]
@@ -594,7 +598,7 @@ def _simulate_batch(kernel, lane_kernel, use_lanes, pp_all, dp_all, ft_all, nf_a
                     if active[l]:
                         _record_truth(t, ft_all, b0 + l, nf_all[b0 + l], sf, l, buf, jj)
                 if jj == CHUNK - 1:
-                    _flush_records(buf, CHUNK, j0, b0, last_rec, x_rec_all, y_rec_all, u_rec_all, r_rec_all,
+                    _flush_records(buf, CHUNK, j0, b0, out_row, last_rec, x_rec_all, y_rec_all, u_rec_all, r_rec_all,
                                    mag_rec_all, act_rec_all, log_rec_all)
                     j0 += CHUNK
             # -- 3. plant over [t, t + ts) with the command held; finer steps under leakage
@@ -641,6 +645,7 @@ def _simulate_batch(kernel, lane_kernel, use_lanes, pp_all, dp_all, ft_all, nf_a
                 status[r] = 1
                 div_t[r] = t_end
                 div_reason[r] = reason[l]
+                r = out_row[r]
                 for jj in range(jrec + 1, x_rec_all.shape[1]):
                     for c in range(3):
                         x_rec_all[r, jj, c] = np.nan
@@ -651,7 +656,7 @@ def _simulate_batch(kernel, lane_kernel, use_lanes, pp_all, dp_all, ft_all, nf_a
                         log_rec_all[r, jj, c] = np.nan
                     for c in range(6):
                         mag_rec_all[r, jj, c] = np.nan
-        _flush_records(buf, (n_samples - 1) // rec_every + 1 - j0, j0, b0, last_rec, x_rec_all, y_rec_all, u_rec_all,
+        _flush_records(buf, (n_samples - 1) // rec_every + 1 - j0, j0, b0, out_row, last_rec, x_rec_all, y_rec_all, u_rec_all,
                        r_rec_all, mag_rec_all, act_rec_all, log_rec_all)
 
 
@@ -707,6 +712,42 @@ def _events(sc) -> np.ndarray:
     return np.array(sorted(t for t in times if 0.0 < t < sc.duration_s))
 
 
+def _schedule(scenarios) -> np.ndarray:
+    """The order in which the runs are simulated: runs that cost alike share blocks.
+
+    A block takes the finer leakage plant step in a sample when any of its runs needs it, and
+    evaluates the fault values and the orifice flow when any run has them, so runs are
+    ordered by their first leakage (fault or disturbance, never = last), then by whether they
+    have actuator faults, sensor faults and sensor noise, then by batch position. Each run's
+    arithmetic is independent of its block, so the order changes the speed, never the data.
+    """
+    def cost(i):
+        sc = scenarios[i]
+        leaks = [f.onset_s for f in sc.faults if f.kind == "leakage"]
+        if sc.disturbance.leak_coefficient:
+            leaks.append(sc.disturbance.leak_start_s)
+        return (min(leaks, default=math.inf), any(not f.kind.startswith("sensor_") for f in sc.faults),
+                any(f.kind.startswith("sensor_") for f in sc.faults), bool(np.any(sc.sensors.vector() > 0.0)), i)
+
+    return np.array(sorted(range(len(scenarios)), key=cost), dtype=np.int64)
+
+
+def _record_array(shape, dtype=np.float64) -> np.ndarray:
+    """A zero-filled record array on pages the kernel will not back by transparent huge pages.
+
+    NumPy asks for huge pages on large arrays; on a kernel whose THP defragmentation is set to
+    ``madvise`` (a common default) each first touch may then stall on memory compaction, which
+    measured 12-15 ms of system time per 30 s run (nine tenths of the page cost) on the
+    benchmark machine. An anonymous mapping with ``MADV_NOHUGEPAGE`` costs the plain page faults.
+    """
+    size = int(np.prod(shape)) * np.dtype(dtype).itemsize
+    if size < 1 << 22 or not hasattr(mmap, "MADV_NOHUGEPAGE"):
+        return np.zeros(shape, dtype)
+    buf = mmap.mmap(-1, size)
+    buf.madvise(mmap.MADV_NOHUGEPAGE)
+    return np.frombuffer(buf, dtype).reshape(shape)
+
+
 def simulate(scenarios, *, seeds: Sequence[int] | None = None, record_interval_s: float | None = None,
              groups: Collection[str] | None = None, limits: Limits = Limits()) -> SimulationResult:
     """Simulate a batch of scenarios through the compiled closed loop.
@@ -752,6 +793,8 @@ def simulate(scenarios, *, seeds: Sequence[int] | None = None, record_interval_s
         seeds = [sc.seed for sc in scenarios]
     if len(seeds) != n:
         raise ConfigError(f"seeds must have one entry per scenario ({n}); got {len(seeds)}")
+    order = _schedule(scenarios)
+    batch = [scenarios[i] for i in order]  # the runs in simulation order; records go back to row order[i]
     ts = first.sample_time_s
     n_samples = first.n_samples
     n_sub = first.n_substeps
@@ -766,39 +809,39 @@ def simulate(scenarios, *, seeds: Sequence[int] | None = None, record_interval_s
                               f"got {record_interval_s}")
     n_rec = -(-n_samples // rec_every)
 
-    n_ft = max(1, max(len(sc.faults) for sc in scenarios))
-    pp = np.stack([sc.true_plant.vector() for sc in scenarios])
-    dp = np.stack([sc.disturbance.vector() for sc in scenarios])
-    ft = np.stack([fault_table(sc.faults, n_ft) for sc in scenarios])
-    nf = np.array([len(sc.faults) for sc in scenarios], dtype=np.int64)
-    evs = [_events(sc) for sc in scenarios]
+    n_ft = max(1, max(len(sc.faults) for sc in batch))
+    pp = np.stack([sc.true_plant.vector() for sc in batch])
+    dp = np.stack([sc.disturbance.vector() for sc in batch])
+    ft = np.stack([fault_table(sc.faults, n_ft) for sc in batch])
+    nf = np.array([len(sc.faults) for sc in batch], dtype=np.int64)
+    evs = [_events(sc) for sc in batch]
     ev = np.full((n, max(1, max(len(e) for e in evs))), np.inf)
     for i, e in enumerate(evs):
         ev[i, :len(e)] = e
-    sp = np.stack([sc.sensors.vector() for sc in scenarios])
-    rp = np.stack([sc.reference.vector() for sc in scenarios])
-    x0 = np.stack([sc.initial_state() for sc in scenarios])
-    cps = [sc.controller.parameters(sc.plant, ts) for sc in scenarios]
+    sp = np.stack([sc.sensors.vector() for sc in batch])
+    rp = np.stack([sc.reference.vector() for sc in batch])
+    x0 = np.stack([sc.initial_state() for sc in batch])
+    cps = [sc.controller.parameters(sc.plant, ts) for sc in batch]
     cp = np.zeros((n, max(1, max(p.size for p in cps))))
     for i, p in enumerate(cps):
         cp[i, :p.size] = p
     ref0 = np.empty(4)
     cs_list = []
-    for sc, p in zip(scenarios, cps):
+    for sc, p in zip(batch, cps):
         reference_derivatives(0.0, sc.reference.vector(), ref0)
         cs_list.append(sc.controller.initial_state(sc.initial_measurement(), ref0.copy(), p))
     cs = np.stack(cs_list) if cs_list[0].size else np.zeros((n, 0))
-    seeds64 = np.array([noise_seed(s) for s in seeds], dtype=np.uint64)
+    seeds64 = np.array([noise_seed(seeds[i]) for i in order], dtype=np.uint64)
     ctrl = first.controller
     n_log = len(ctrl.signals)
 
-    x_rec = np.zeros((n, n_rec, 3))
-    y_rec = np.zeros((n, n_rec, 3))
-    u_rec = np.zeros((n, n_rec))
-    r_rec = np.zeros((n, n_rec))
-    mag_rec = np.zeros((n, n_rec, 6))
-    act_rec = np.zeros((n, n_rec, 6), dtype=np.int8)
-    log_rec = np.zeros((n, n_rec, n_log))
+    x_rec = _record_array((n, n_rec, 3))
+    y_rec = _record_array((n, n_rec, 3))
+    u_rec = _record_array((n, n_rec))
+    r_rec = _record_array((n, n_rec))
+    mag_rec = _record_array((n, n_rec, 6))
+    act_rec = _record_array((n, n_rec, 6), np.int8)
+    log_rec = _record_array((n, n_rec, n_log))
     status = np.zeros(n, dtype=np.int8)
     div_t = np.zeros(n)
     div_reason = np.zeros(n, dtype=np.int8)
@@ -811,7 +854,8 @@ def simulate(scenarios, *, seeds: Sequence[int] | None = None, record_interval_s
                     c(cs), c(x0), seeds64, n_samples, ts, n_sub, n_sub_leak, rec_every, u_max, limits.pressure_factor,
                     limits.position_m, any(sc.controller.uses_true_state for sc in scenarios),
                     x_rec, y_rec, u_rec, r_rec, mag_rec, act_rec, log_rec,
-                    status, div_t, div_reason)
+                    status, div_t, div_reason, order)
+    status[order], div_t[order], div_reason[order] = status.copy(), div_t.copy(), div_reason.copy()
 
     signals = {
         "position_m": x_rec[:, :, 0], "velocity_m_s": x_rec[:, :, 1], "load_pressure_pa": x_rec[:, :, 2],

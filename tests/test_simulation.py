@@ -74,6 +74,43 @@ def test_divergent_run_is_marked_and_does_not_poison_its_batch():
     assert np.array_equal(res["position_m"][2], solo["position_m"][0])
 
 
+def test_runs_are_simulated_in_cost_order_and_returned_in_batch_order():
+    """Runs that cost alike share blocks (leakage first, by onset; then actuator faults apart); the result
+    keeps the batch order, divergence included."""
+    from ehadata.simulation import _schedule
+
+    def ol(voltage, faults=()):
+        return scenario_from_dict({"duration_s": 0.5, "controller": "open-loop", "disturbance": "ideal",
+                                   "valve_voltage": voltage, "faults": list(faults)})
+
+    sine = {"kind": "sine", "amplitude_v": 0.1, "frequency_hz": 2.0}
+    leak = {"kind": "leakage", "ct0": 2.5e-8, "alpha_per_s": 10.0}
+    batch = [ol({"kind": "constant", "value_v": 10.0}),                         # diverges
+             ol(sine, [dict(leak, onset_s=0.3)]),
+             ol(sine),
+             ol(sine, [dict(leak, onset_s=0.1)]),
+             ol(sine, [{"kind": "valve_bias", "bias_v": 0.02, "onset_s": 0.2}])]
+    assert list(_schedule(batch)) == [3, 1, 0, 2, 4]
+    res = simulate(batch)
+    assert list(res.status) == [1, 0, 0, 0, 0] and res.divergence_reason[0] == "position"
+    assert 0.0 < res.diverged_at_s[0] < 0.5 and np.all(np.isnan(res.diverged_at_s[1:]))
+    for i, sc in enumerate(batch):
+        solo = simulate(sc)
+        assert solo.diverged_at_s[0] == res.diverged_at_s[i] or np.isnan(solo.diverged_at_s[0])
+        for name, arr in res.signals.items():
+            assert np.array_equal(arr[i], solo.signals[name][0], equal_nan=True), (i, name)
+
+
+def test_large_record_arrays_are_zeroed_writable_and_shaped():
+    from ehadata.simulation import _record_array
+    for shape, dtype in (((3, 5), np.float64), ((64, 30000, 3), np.float64), ((64, 30000, 6), np.int8)):
+        a = _record_array(shape, dtype)
+        assert a.shape == shape and a.dtype == dtype and a.flags.c_contiguous and a.flags.writeable
+        assert not a.any()
+        a[-1, ...] = 1
+        assert a.sum() == np.prod(shape[1:])
+
+
 def test_ground_truth_follows_the_fault_profiles():
     sc = _scenario(sensors="ideal", faults=[
         {"kind": "leakage", "ct0": 2.5e-8, "alpha_per_s": 10.0, "onset_s": 0.3},
