@@ -350,7 +350,8 @@ def _rk4_lanes(ls, pp, dp):
 
 _T = nb.types
 _SIMULATE_SIGNATURE = _T.void(
-    KERNEL_TYPE, LANE_KERNEL_TYPE, _T.boolean, _T.float64[:, ::1], _T.float64[:, ::1], _T.float64[:, :, ::1], _T.int64[::1], _T.float64[:, ::1],
+    KERNEL_TYPE, LANE_KERNEL_TYPE, _T.boolean, _T.float64[:, ::1], _T.float64[:, ::1], _T.float64[:, :, ::1],
+    _T.int64[::1], _T.float64[:, ::1],
     _T.float64[:, ::1], _T.float64[:, ::1], _T.float64[:, ::1], _T.float64[:, ::1], _T.float64[:, ::1],
     _T.uint64[::1], _T.int64, _T.float64, _T.int64, _T.int64, _T.int64, _T.float64, _T.float64, _T.float64,
     _T.boolean, _T.float64[:, :, ::1], _T.float64[:, :, ::1], _T.float64[:, ::1], _T.float64[:, ::1],
@@ -386,6 +387,11 @@ def _noise_and_quantise(y, rng, sp):
     its own stream."""
     nl = y.shape[1]
     for c in range(3):
+        noisy = False
+        for l in range(nl):
+            noisy = noisy or sp[c, l] > 0.0
+        if not noisy:           # no draws on a noise-free channel (the rule below, skipped whole)
+            continue
         for l in range(nl):
             sigma = sp[c, l]
             state, z = _normal(rng[l])
@@ -585,15 +591,17 @@ def _simulate_batch(kernel, lane_kernel, use_lanes, pp_all, dp_all, ft_all, nf_a
                 ls[L_U, l] = u_prev[l]
             if recording:
                 jj = jrec - j0
-                for l in range(nl):
-                    for c in range(3):
+                for c in range(3):
+                    for l in range(nl):
                         buf[R_X + c, jj, l] = ls[L_X1 + c, l]
                         buf[R_Y + c, jj, l] = y_l[c, l]
+                for l in range(nl):
                     buf[R_U, jj, l] = u_prev[l]
                     buf[R_REF, jj, l] = ref_l[0, l]
-                    for c in range(n_log):
-                        buf[R_LOG + c, jj, l] = log_l[c, l]
                     last_rec[l] = jrec if active[l] else last_rec[l]
+                for c in range(n_log):
+                    for l in range(nl):
+                        buf[R_LOG + c, jj, l] = log_l[c, l]
                 for l in range(nl):
                     if active[l]:
                         _record_truth(t, ft_all, b0 + l, nf_all[b0 + l], sf, l, buf, jj)
@@ -656,8 +664,8 @@ def _simulate_batch(kernel, lane_kernel, use_lanes, pp_all, dp_all, ft_all, nf_a
                         log_rec_all[r, jj, c] = np.nan
                     for c in range(6):
                         mag_rec_all[r, jj, c] = np.nan
-        _flush_records(buf, (n_samples - 1) // rec_every + 1 - j0, j0, b0, out_row, last_rec, x_rec_all, y_rec_all, u_rec_all,
-                       r_rec_all, mag_rec_all, act_rec_all, log_rec_all)
+        _flush_records(buf, (n_samples - 1) // rec_every + 1 - j0, j0, b0, out_row, last_rec, x_rec_all, y_rec_all,
+                       u_rec_all, r_rec_all, mag_rec_all, act_rec_all, log_rec_all)
 
 
 def _truth_specs() -> tuple[SignalSpec, ...]:
