@@ -41,19 +41,14 @@ def fault_row(t, t_active, kind, onset, end, a, b):
     exactly on an onset sees the fault state of its own segment. ``a, b`` are the row's first
     two kind-specific parameters. An absent row returns the identities ``(0, 1, 0)``, so that
     summing every row of a padded table gives the same bits as summing the present ones.
+    Branch-free (every candidate is computed, then selected), so that loops over runs vectorise.
     """
-    ct = 0.0
-    nu = 1.0
-    zeta = 0.0
-    if onset <= t_active < end:
-        age = max(t - onset, 0.0)
-        if kind == KIND_LEAKAGE:
-            ct = a if math.isinf(b) else a * (1.0 - vm.exp(-b * age))
-        elif kind == KIND_LOE:
-            nu = 1.0 - (1.0 - a) * age / b if b > 0.0 and age < b else a
-        elif kind == KIND_VBIAS:
-            zeta = a
-    return ct, nu, zeta
+    present = onset <= t_active < end
+    age = max(t - onset, 0.0)
+    ct = a if math.isinf(b) else a * (1.0 - vm.exp(-b * age))
+    nu = 1.0 - (1.0 - a) * age / b if b > 0.0 and age < b else a
+    return (ct if present and kind == KIND_LEAKAGE else 0.0, nu if present and kind == KIND_LOE else 1.0,
+            a if present and kind == KIND_VBIAS else 0.0)
 
 
 @nb.njit(cache=True, inline="always", error_model="numpy")
