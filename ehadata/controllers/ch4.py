@@ -41,8 +41,8 @@ from ehadata.result import SignalSpec
 
 # common parameter layout
 (C_BM, C_WA, C_PA, C_PB, C_PC, C_PS, C_TS, C_A1, C_A2, C_A3, C_NSUB, C_IDEAL, C_MU, C_DWELL, C_ARM,
- C_JERK, C_JUMP, C_BLEND, C_BLEED) = range(19)
-N_COMMON_P = 19
+ C_JERK, C_JUMP, C_BLEND, C_BLEED, C_TAU) = range(20)
+N_COMMON_P = 20
 # common state layout
 (S_CHI0, S_CHI1, S_CHI2, S_PSI3_PREV, S_L3_PREV, S_X3_PREV, S_K, S_DWELL, S_ALARM, S_PHI1_PREV, S_DPHI1, S_OFF1, S_OFF2, S_OFF3,
  S_YPREV) = range(15)
@@ -177,6 +177,7 @@ class _Ch4Base(Controller):
             self.fdtde_threshold_m_s3, float(max(1, round(self.fdtde_dwell_s / ts))), self.fdtde_arm_s,
             1.0 if self.tde_jerk == "pressure" else 0.0, self.soed_reset_speed_m_s * ts, self.tde_blend_rad_s,
             min(ts / self.soed_jump_bleed_s, 1.0),
+            ts / float(self.soed_substeps),      # the SOED's Euler step, not divided in every sub-step
         ])
 
     def _common_state(self, y0) -> np.ndarray:
@@ -226,7 +227,7 @@ def front_end(t, y, u_prev, p, s, log, psi1):
             n_max = max(n_max, int(p[C_NSUB, l]))
         for i in range(n_max):
             for l in range(nl):
-                tau = p[C_TS, l] / p[C_NSUB, l]
+                tau = p[C_TAU, l]
                 c0, c1, c2 = s[S_CHI0, l], s[S_CHI1, l], s[S_CHI2, l]
                 d0 = c0 - psi1[l]
                 w0 = -p[C_A1, l] * math.copysign(vm.cbrt(d0 * d0), d0) + c1      # (4.11), |d|^(2/3) sgn d
