@@ -204,6 +204,19 @@ def lie3(bm, wa, pb, pc, x2, x3):
 
 
 @nb.njit(cache=True, inline="always", error_model="numpy")
+def soed_substep(tau, a1, a2, a3, psi1, c0, c1, c2):
+    """One Euler sub-step of length ``tau`` of the SOED (4.11)-(4.12) from ``chi = (c0, c1, c2)``.
+
+    Scalars only, as :func:`lie3`."""
+    d0 = c0 - psi1
+    w0 = -a1 * math.copysign(vm.cbrt(d0 * d0), d0) + c1            # (4.11), |d|^(2/3) sgn d
+    d1 = c1 - w0
+    w1 = -a2 * math.copysign(math.sqrt(abs(d1)), d1) + c2          # RES-6: exponent 1/2
+    d2 = c2 - w1
+    return c0 + tau * w0, c1 + tau * w1, c2 + tau * (-a3 * (1.0 if d2 > 0.0 else (-1.0 if d2 < 0.0 else 0.0)))
+
+
+@nb.njit(cache=True, inline="always", error_model="numpy")
 def front_end(t, y, u_prev, p, s, log, psi1):
     """SOED, TDE and FDTDE of every lane (column) of a block; writes ``psi1`` and ``log[0:4]``.
 
@@ -211,7 +224,11 @@ def front_end(t, y, u_prev, p, s, log, psi1):
     ``s[S_L3_PREV]`` the sample's L3. ``p[C_IDEAL]`` is read from the first lane: the
     ideal-derivative mode runs one lane at a time (:func:`one_lane`, which sets chi from the
     plant truth first).
-    Every loop runs over the lanes innermost, so the compiler vectorises it.
+
+    Every loop runs over the lanes innermost. The sub-steps, where the time goes, are
+    vectorised by LLVM; they run unmasked for the sub-step count common to all lanes and
+    masked only for lanes with more. The other loops read and write too many rows for LLVM's
+    runtime alias checks to pay off at 32 lanes, and stay scalar.
     """
     nl = y.shape[1]
     if p[C_IDEAL, 0] == 0.0:
@@ -222,23 +239,23 @@ def front_end(t, y, u_prev, p, s, log, psi1):
             s[S_OFF2, l] = s[S_OFF2, l] + jump if big else s[S_OFF2, l]
             s[S_OFF3, l] = s[S_OFF3, l] + jump if big else s[S_OFF3, l]
             psi1[l] = y[0, l] - s[S_OFF3, l]
-        n_max = 0
+        n_min, n_max = 1000, 0
         for l in range(nl):
+            n_min = min(n_min, int(p[C_NSUB, l]))
             n_max = max(n_max, int(p[C_NSUB, l]))
-        for i in range(n_max):
+        for i in range(n_min):                             # every lane sub-steps
             for l in range(nl):
-                tau = p[C_TAU, l]
+                s[S_CHI0, l], s[S_CHI1, l], s[S_CHI2, l] = soed_substep(
+                    p[C_TAU, l], p[C_A1, l], p[C_A2, l], p[C_A3, l], psi1[l], s[S_CHI0, l], s[S_CHI1, l],
+                    s[S_CHI2, l])
+        for i in range(n_min, n_max):                      # the lanes with more sub-steps than others
+            for l in range(nl):
                 c0, c1, c2 = s[S_CHI0, l], s[S_CHI1, l], s[S_CHI2, l]
-                d0 = c0 - psi1[l]
-                w0 = -p[C_A1, l] * math.copysign(vm.cbrt(d0 * d0), d0) + c1      # (4.11), |d|^(2/3) sgn d
-                d1 = c1 - w0
-                w1 = -p[C_A2, l] * math.copysign(math.sqrt(abs(d1)), d1) + c2    # RES-6: exponent 1/2
-                d2 = c2 - w1
+                n0, n1, n2 = soed_substep(p[C_TAU, l], p[C_A1, l], p[C_A2, l], p[C_A3, l], psi1[l], c0, c1, c2)
                 go = i < p[C_NSUB, l]
-                s[S_CHI0, l] = c0 + tau * w0 if go else c0
-                s[S_CHI1, l] = c1 + tau * w1 if go else c1
-                s[S_CHI2, l] = c2 + tau * (-p[C_A3, l] * (1.0 if d2 > 0.0 else (-1.0 if d2 < 0.0 else 0.0))) \
-                    if go else c2
+                s[S_CHI0, l] = n0 if go else c0
+                s[S_CHI1, l] = n1 if go else c1
+                s[S_CHI2, l] = n2 if go else c2
     for l in range(nl):
         ts = p[C_TS, l]
         s[S_YPREV, l] = y[0, l]
