@@ -223,7 +223,8 @@ def front_end(t, y, u_prev, p, s, log, psi1):
     Afterwards ``s[S_CHI1]``, ``s[S_CHI2]`` hold psi2, psi3, ``log[0]`` delta_hat and
     ``s[S_L3_PREV]`` the sample's L3. ``p[C_IDEAL]`` is read from the first lane: the
     ideal-derivative mode runs one lane at a time (:func:`one_lane`, which sets chi from the
-    plant truth first).
+    plant truth first). ``psi1`` may be the kernel's output ``u`` (it is not read here before
+    it is written), which saves an allocation per sample.
 
     Every loop runs over the lanes innermost. The sub-steps, where the time goes, are
     vectorised by LLVM; they run unmasked for the sub-step count common to all lanes and
@@ -322,7 +323,7 @@ S_I, S_ETA = N_COMMON_S, N_COMMON_S + 1
 
 @nb.njit(LANE_KERNEL_SIGNATURE, cache=True, error_model="numpy")
 def _proposed_lanes(t, y, ref, u_prev, p, s, log, u):
-    psi1 = np.empty(y.shape[1])
+    psi1 = u                                                 # psi1 in u until the law overwrites it
     front_end(t, y, u_prev, p, s, log, psi1)
     for l in range(y.shape[1]):
         ts = p[C_TS, l]
@@ -425,8 +426,7 @@ S_INT, S_EPREV = N_COMMON_S, N_COMMON_S + 1
 
 @nb.njit(LANE_KERNEL_SIGNATURE, cache=True, error_model="numpy")
 def _pid_lanes(t, y, ref, u_prev, p, s, log, u):
-    psi1 = np.empty(y.shape[1])
-    front_end(t, y, u_prev, p, s, log, psi1)               # FDTDE monitor only
+    front_end(t, y, u_prev, p, s, log, u)                  # FDTDE monitor only; psi1 in u, overwritten
     for l in range(y.shape[1]):
         ts = p[C_TS, l]
         e = ref[0, l] - y[0, l]
@@ -481,7 +481,7 @@ B_K1, B_K2, B_K3 = range(N_COMMON_P, N_COMMON_P + 3)
 
 @nb.njit(LANE_KERNEL_SIGNATURE, cache=True, error_model="numpy")
 def _bctde_lanes(t, y, ref, u_prev, p, s, log, u):
-    psi1 = np.empty(y.shape[1])
+    psi1 = u                                                 # psi1 in u until the law overwrites it
     front_end(t, y, u_prev, p, s, log, psi1)
     for l in range(y.shape[1]):
         psi2 = s[S_CHI1, l]
