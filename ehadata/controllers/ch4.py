@@ -41,8 +41,8 @@ from ehadata.result import SignalSpec
 
 # common parameter layout
 (C_BM, C_WA, C_PA, C_PB, C_PC, C_PS, C_TS, C_A1, C_A2, C_A3, C_NSUB, C_IDEAL, C_MU, C_DWELL, C_ARM,
- C_JERK, C_JUMP, C_BLEND, C_BLEED) = range(19)
-N_COMMON_P = 19
+ C_JERK, C_JUMP, C_BLEND, C_BLEED, C_TAU) = range(20)
+N_COMMON_P = 20
 # common state layout
 (S_CHI0, S_CHI1, S_CHI2, S_PSI3_PREV, S_L3_PREV, S_X3_PREV, S_K, S_DWELL, S_ALARM, S_PHI1_PREV, S_DPHI1, S_OFF1, S_OFF2, S_OFF3,
  S_YPREV) = range(15)
@@ -177,6 +177,7 @@ class _Ch4Base(Controller):
             self.fdtde_threshold_m_s3, float(max(1, round(self.fdtde_dwell_s / ts))), self.fdtde_arm_s,
             1.0 if self.tde_jerk == "pressure" else 0.0, self.soed_reset_speed_m_s * ts, self.tde_blend_rad_s,
             min(ts / self.soed_jump_bleed_s, 1.0),
+            ts / float(self.soed_substeps),      # the SOED's Euler step, not divided in every sub-step
         ])
 
     def _common_state(self, y0) -> np.ndarray:
@@ -203,14 +204,32 @@ def lie3(bm, wa, pb, pc, x2, x3):
 
 
 @nb.njit(cache=True, inline="always", error_model="numpy")
+def soed_substep(tau, a1, a2, a3, psi1, c0, c1, c2):
+    """One Euler sub-step of length ``tau`` of the SOED (4.11)-(4.12) from ``chi = (c0, c1, c2)``.
+
+    Scalars only, as :func:`lie3`."""
+    d0 = c0 - psi1
+    w0 = -a1 * math.copysign(vm.cbrt(d0 * d0), d0) + c1            # (4.11), |d|^(2/3) sgn d
+    d1 = c1 - w0
+    w1 = -a2 * math.copysign(math.sqrt(abs(d1)), d1) + c2          # RES-6: exponent 1/2
+    d2 = c2 - w1
+    return c0 + tau * w0, c1 + tau * w1, c2 + tau * (-a3 * (1.0 if d2 > 0.0 else (-1.0 if d2 < 0.0 else 0.0)))
+
+
+@nb.njit(cache=True, inline="always", error_model="numpy")
 def front_end(t, y, u_prev, p, s, log, psi1):
     """SOED, TDE and FDTDE of every lane (column) of a block; writes ``psi1`` and ``log[0:4]``.
 
     Afterwards ``s[S_CHI1]``, ``s[S_CHI2]`` hold psi2, psi3, ``log[0]`` delta_hat and
     ``s[S_L3_PREV]`` the sample's L3. ``p[C_IDEAL]`` is read from the first lane: the
     ideal-derivative mode runs one lane at a time (:func:`one_lane`, which sets chi from the
-    plant truth first).
-    Every loop runs over the lanes innermost, so the compiler vectorises it.
+    plant truth first). ``psi1`` may be the kernel's output ``u`` (it is not read here before
+    it is written), which saves an allocation per sample.
+
+    Every loop runs over the lanes innermost. The sub-steps, where the time goes, are
+    vectorised by LLVM; they run unmasked for the sub-step count common to all lanes and
+    masked only for lanes with more. The other loops read and write too many rows for LLVM's
+    runtime alias checks to pay off at 32 lanes, and stay scalar.
     """
     nl = y.shape[1]
     if p[C_IDEAL, 0] == 0.0:
@@ -221,23 +240,23 @@ def front_end(t, y, u_prev, p, s, log, psi1):
             s[S_OFF2, l] = s[S_OFF2, l] + jump if big else s[S_OFF2, l]
             s[S_OFF3, l] = s[S_OFF3, l] + jump if big else s[S_OFF3, l]
             psi1[l] = y[0, l] - s[S_OFF3, l]
-        n_max = 0
+        n_min, n_max = 1000, 0
         for l in range(nl):
+            n_min = min(n_min, int(p[C_NSUB, l]))
             n_max = max(n_max, int(p[C_NSUB, l]))
-        for i in range(n_max):
+        for i in range(n_min):                             # every lane sub-steps
             for l in range(nl):
-                tau = p[C_TS, l] / p[C_NSUB, l]
+                s[S_CHI0, l], s[S_CHI1, l], s[S_CHI2, l] = soed_substep(
+                    p[C_TAU, l], p[C_A1, l], p[C_A2, l], p[C_A3, l], psi1[l], s[S_CHI0, l], s[S_CHI1, l],
+                    s[S_CHI2, l])
+        for i in range(n_min, n_max):                      # the lanes with more sub-steps than others
+            for l in range(nl):
                 c0, c1, c2 = s[S_CHI0, l], s[S_CHI1, l], s[S_CHI2, l]
-                d0 = c0 - psi1[l]
-                w0 = -p[C_A1, l] * math.copysign(vm.cbrt(d0 * d0), d0) + c1      # (4.11), |d|^(2/3) sgn d
-                d1 = c1 - w0
-                w1 = -p[C_A2, l] * math.copysign(math.sqrt(abs(d1)), d1) + c2    # RES-6: exponent 1/2
-                d2 = c2 - w1
+                n0, n1, n2 = soed_substep(p[C_TAU, l], p[C_A1, l], p[C_A2, l], p[C_A3, l], psi1[l], c0, c1, c2)
                 go = i < p[C_NSUB, l]
-                s[S_CHI0, l] = c0 + tau * w0 if go else c0
-                s[S_CHI1, l] = c1 + tau * w1 if go else c1
-                s[S_CHI2, l] = c2 + tau * (-p[C_A3, l] * (1.0 if d2 > 0.0 else (-1.0 if d2 < 0.0 else 0.0))) \
-                    if go else c2
+                s[S_CHI0, l] = n0 if go else c0
+                s[S_CHI1, l] = n1 if go else c1
+                s[S_CHI2, l] = n2 if go else c2
     for l in range(nl):
         ts = p[C_TS, l]
         s[S_YPREV, l] = y[0, l]
@@ -304,7 +323,7 @@ S_I, S_ETA = N_COMMON_S, N_COMMON_S + 1
 
 @nb.njit(LANE_KERNEL_SIGNATURE, cache=True, error_model="numpy")
 def _proposed_lanes(t, y, ref, u_prev, p, s, log, u):
-    psi1 = np.empty(y.shape[1])
+    psi1 = u                                                 # psi1 in u until the law overwrites it
     front_end(t, y, u_prev, p, s, log, psi1)
     for l in range(y.shape[1]):
         ts = p[C_TS, l]
@@ -407,8 +426,7 @@ S_INT, S_EPREV = N_COMMON_S, N_COMMON_S + 1
 
 @nb.njit(LANE_KERNEL_SIGNATURE, cache=True, error_model="numpy")
 def _pid_lanes(t, y, ref, u_prev, p, s, log, u):
-    psi1 = np.empty(y.shape[1])
-    front_end(t, y, u_prev, p, s, log, psi1)               # FDTDE monitor only
+    front_end(t, y, u_prev, p, s, log, u)                  # FDTDE monitor only; psi1 in u, overwritten
     for l in range(y.shape[1]):
         ts = p[C_TS, l]
         e = ref[0, l] - y[0, l]
@@ -463,7 +481,7 @@ B_K1, B_K2, B_K3 = range(N_COMMON_P, N_COMMON_P + 3)
 
 @nb.njit(LANE_KERNEL_SIGNATURE, cache=True, error_model="numpy")
 def _bctde_lanes(t, y, ref, u_prev, p, s, log, u):
-    psi1 = np.empty(y.shape[1])
+    psi1 = u                                                 # psi1 in u until the law overwrites it
     front_end(t, y, u_prev, p, s, log, psi1)
     for l in range(y.shape[1]):
         psi2 = s[S_CHI1, l]
