@@ -6,6 +6,11 @@ the median over ``--repeats`` of the CPU time per run (user + system; the system
 kernel zeroing the recorded output's pages, is printed apart), runs/s per core and on every
 core of the machine (process pool). Numba compilation is done (and cached) before timing.
 
+The same timing is repeated on the thesis's two chapter-4 scenarios (C4-S1 healthy and C4-S2,
+the leakage fault from 6 s; ideal sensors), batches of ``--runs`` copies of each, for
+orientation: the leakage fault makes the plant take its finer step (SPEC §11) over 80 % of
+C4-S2, which costs most of the difference between the two.
+
 The naive baseline is the same loop as the thesis's Simulink model is usually rebuilt in
 Python: the controller stepped in Python and the plant integrated by scipy ``solve_ivp``
 (Radau, rtol 1e-6) restarted at every control sample (zero-order hold). It is timed on a
@@ -28,6 +33,7 @@ from scipy.integrate import solve_ivp
 
 from ehadata.faults import fault_table
 from ehadata.plant import plant_derivatives
+from ehadata.reproduce.ch4 import scenario as ch4_scenario
 from ehadata.references import reference_derivatives
 from ehadata.scenario import scenario_from_dict
 from ehadata.simulation import simulate
@@ -113,6 +119,13 @@ def main() -> None:
               f"{per_run[-1] * 1e3:.1f} ms/run")
     med = statistics.median(per_run)
 
+    thesis = {}
+    if args.controller.startswith("ch4-"):
+        for name, fault in (("C4-S1", False), ("C4-S2", True)):
+            scs = [ch4_scenario(args.controller, fault=fault)] * args.runs
+            thesis[name] = statistics.median(sum(time_batch(scs, args.record_interval)) / args.runs
+                                             for _ in range(args.repeats))
+
     with ProcessPoolExecutor(args.workers) as pool:
         list(pool.map(_pool_task, [(2, args.controller, 0.01, 0, None)] * args.workers))  # warm the workers
         chunk = max(1, args.runs // (4 * args.workers))
@@ -130,6 +143,8 @@ def main() -> None:
           f"recorded every {args.record_interval or 'controller sample'} s")
     print(f"compiled simulator: median {med * 1e3:.1f} ms CPU per run ({1 / med:.1f} runs/s per core), of which "
           f"{statistics.median(sys_per_run) * 1e3:.1f} ms system time (the kernel zeroing the recorded output's pages)")
+    for name, t in thesis.items():
+        print(f"thesis scenario {name} (ideal sensors), {args.runs} copies: median {t * 1e3:.1f} ms CPU per run")
     print(f"process pool, {args.workers} workers: {done / wall:.1f} runs/s wall")
     print(f"naive baseline (Python controller + solve_ivp Radau restarted every sample): "
           f"{base_per_run:.1f} s CPU per run (measured on {args.baseline_duration:g} s, scaled)")

@@ -240,7 +240,7 @@ def front_end(t, y, u_prev, p, s, log, psi1):
             s[S_OFF2, l] = s[S_OFF2, l] + jump if big else s[S_OFF2, l]
             s[S_OFF3, l] = s[S_OFF3, l] + jump if big else s[S_OFF3, l]
             psi1[l] = y[0, l] - s[S_OFF3, l]
-        n_min, n_max = 1000, 0
+        n_min = n_max = int(p[C_NSUB, 0])
         for l in range(nl):
             n_min = min(n_min, int(p[C_NSUB, l]))
             n_max = max(n_max, int(p[C_NSUB, l]))
