@@ -1,9 +1,9 @@
 """Benchmark: chapter-4 closed loop, runs per second, against a naive solve_ivp baseline.
 
-The compiled simulator runs batches of ``--runs`` scenarios (30 s of C4-S2-like runs with
-randomised leakage onset and size, light disturbances, realistic sensor noise) and reports
+The compiled simulator runs batches of ``--runs`` scenarios (30 s runs, light disturbances,
+realistic sensor noise, every other run with a leakage fault of random onset and size) and reports
 the median over ``--repeats`` of the CPU time per run (user + system; the system part, the
-kernel zeroing the recorded output's pages, is printed apart), runs/s per core and on every
+page faults of the recorded output's first touch, is printed apart), runs/s per core and on every
 core of the machine (process pool). Numba compilation is done (and cached) before timing.
 
 The same timing is repeated on the thesis's two chapter-4 scenarios (C4-S1 healthy and C4-S2,
@@ -142,7 +142,7 @@ def main() -> None:
     print(f"controller {args.controller}, {args.duration:g} s per run, batches of {args.runs}, "
           f"recorded every {args.record_interval or 'controller sample'} s")
     print(f"compiled simulator: median {med * 1e3:.1f} ms CPU per run ({1 / med:.1f} runs/s per core), of which "
-          f"{statistics.median(sys_per_run) * 1e3:.1f} ms system time (the kernel zeroing the recorded output's pages)")
+          f"{statistics.median(sys_per_run) * 1e3:.1f} ms system time (page faults on the recorded output)")
     for name, t in thesis.items():
         print(f"thesis scenario {name} (ideal sensors), {args.runs} copies: median {t * 1e3:.1f} ms CPU per run")
     print(f"process pool, {args.workers} workers: {done / wall:.1f} runs/s wall")
