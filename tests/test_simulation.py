@@ -187,6 +187,17 @@ def test_bad_input_is_refused_naming_the_field(over, message):
     assert "\n" not in text
 
 
+@pytest.mark.parametrize("field, bad_at", [("voltage_v", float("nan")), ("time_s", 0.5)])
+def test_bad_sampled_profile_names_the_first_bad_entry_in_one_short_line(field, bad_at):
+    n = 20_000
+    profile = {"kind": "sampled", "time_s": [i * 1e-3 for i in range(n)], "voltage_v": [0.1] * n}
+    profile[field][12_345] = bad_at            # a NaN voltage; a time that goes back
+    with pytest.raises(ConfigError) as err:
+        scenario_from_dict({"duration_s": 1.0, "controller": "open-loop", "valve_voltage": profile})
+    text = str(err.value)
+    assert text.startswith(f"valve_voltage.{field}[12345] must be ") and "\n" not in text and len(text) < 200, text
+
+
 EXAMPLES = sorted((Path(__file__).resolve().parents[1] / "generators" / "examples").glob("*.toml"))
 
 

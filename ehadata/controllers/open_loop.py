@@ -81,10 +81,13 @@ class OpenLoop(Controller):
                                   f"of equal length; got {len(t) if hasattr(t, '__len__') else t!r} and "
                                   f"{len(v) if hasattr(v, '__len__') else v!r}")
             ta = np.asarray(t, dtype=float)
-            if not np.all(np.isfinite(ta)) or np.any(np.diff(ta) <= 0):
-                raise bad_value("valve_voltage.time_s", "strictly increasing finite times", list(t))
-            if not np.all(np.isfinite(np.asarray(v, dtype=float))):
-                raise bad_value("valve_voltage.voltage_v", "finite voltages", list(v))
+            bad = np.flatnonzero(~np.isfinite(ta) | np.append(False, np.diff(ta) <= 0))
+            if bad.size:   # name the first offending entry, not the whole (possibly long) list
+                raise bad_value(f"valve_voltage.time_s[{bad[0]}]", "finite and greater than the previous time",
+                                t[bad[0]])
+            bad = np.flatnonzero(~np.isfinite(np.asarray(v, dtype=float)))
+            if bad.size:
+                raise bad_value(f"valve_voltage.voltage_v[{bad[0]}]", "a finite voltage", v[bad[0]])
         else:
             for key in _FIELDS[kind]:
                 if key in p:
