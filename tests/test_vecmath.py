@@ -21,9 +21,10 @@ LONG = np.longdouble
 PI_LONG = LONG("3.14159265358979323846264338327950288")
 N_SAMPLES = 200_000
 VECTOR_DOUBLE = re.compile(r"<\d+ x double>")
-# a call that takes or returns doubles, other than sign-bit intrinsics that lower to bit operations:
-# a libm call, or a vector math intrinsic (llvm.tanh.v4f64) that codegen splits back into libm calls
-MATH_CALL = re.compile(r"call [^\n]*?double>? @(?!llvm\.(?:fabs|copysign)\.)[\w.]+")
+# a call that takes or returns doubles, other than sign-bit intrinsics that lower to bit operations
+# and masked vector loads (llvm.masked.gather, which LLVM picks in some compile orders): a libm
+# call, or a vector math intrinsic (llvm.tanh.v4f64) that codegen splits back into libm calls
+MATH_CALL = re.compile(r"call [^\n]*?double>? @(?!llvm\.(?:fabs|copysign|masked\.\w+)\.)[\w.]+")
 FUNCTIONS = ("exp", "tanh", "cbrt", "log", "cos_2pi")
 
 
