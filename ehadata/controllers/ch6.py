@@ -46,8 +46,8 @@ from ehadata.controllers.base import LANE_KERNEL_SIGNATURE, Controller, on_one_c
 from ehadata.errors import bad_value
 from ehadata.observers.eso import (ES_PHI1, ES_PHI2, N_ESO_P, N_ESO_S, EsoGains, eso_initial_state, eso_lanes,
                                    eso_parameters, valve_gain)
-from ehadata.observers.nuio import (N_NUIO_P, N_NUIO_S, N_NUIO_W, NO_ALARM, NO_X1, NO_X2, NO_X3, NuioBank,
-                                    nuio_bank_initial_state, nuio_bank_lanes)
+from ehadata.observers.nuio import (N_NUIO_P, N_NUIO_S, N_NUIO_W, NO_ALARM, NO_X1, NO_X2, NO_X3, NUIO_LANES,
+                                    NuioBank, nuio_bank_initial_state, nuio_bank_lanes)
 from ehadata.result import SignalSpec
 
 #: Default controller sample time of chapter 6 (SPEC §8 recommends 1e-4 s).
@@ -115,9 +115,9 @@ SIGNALS = (
 N_LOG = len(SIGNALS)
 
 
-# workspace rows of the lane kernel after the bank's N_NUIO_W
-W_ADVANCE, W_X3WB = N_NUIO_W, N_NUIO_W + 1
-N_W = N_NUIO_W + 2
+# per-lane rows of the lane kernel
+W_ADVANCE, W_X3WB = 0, 1
+N_W = 2
 
 
 @nb.njit(LANE_KERNEL_SIGNATURE, cache=True, error_model="numpy")
@@ -131,8 +131,10 @@ def _ch6_lanes(t, y, ref, u_prev, p, s, log, u):
     w = np.empty((N_W, nl))
     for l in range(nl):
         w[W_ADVANCE, l] = 0.0 if s[S_N, l] == 0.0 else 1.0          # no elapsed sample at k = 0
-    # the bank outputs go to log[0:N_NUIO_OUT] (layout NO_*), see SIGNALS
-    nuio_bank_lanes(p, OFF_NUIO, s, SOFF_NUIO, y, u_prev, w[W_ADVANCE], log, 0, w)   # (6.5), §5.4.9
+    # the bank outputs go to log[0:N_NUIO_OUT] (layout NO_*), see SIGNALS; its workspace has a
+    # constant width, so that its RK4 loops vectorise
+    nuio_bank_lanes(p, OFF_NUIO, s, SOFF_NUIO, y, u_prev, w[W_ADVANCE], log, 0,
+                    np.empty((N_NUIO_W, NUIO_LANES)))                                   # (6.5), §5.4.9
     for l in range(nl):
         # pressure for w_b(x₃, u): measured (literal), NUIO3's x̂₃ while its alarm is on, or 0
         wbp = p[C_WBP, l]
