@@ -238,16 +238,18 @@ def nuio_bank_initial_state(params: np.ndarray, y0: np.ndarray) -> np.ndarray:
 
 
 # workspace rows of nuio_bank_lanes (scaled units): y, the compensated inputs, and per NUIO_i
-# (i = 0, 1, 2) its f̂, innovation norm and own state estimate ξ̂_i,i; then the per-lane inputs
-# of the RK4 loops (u, advance flag, step, valve constants, 1/μ), the three ψ_i and the
-# parameter block (OBS_*) of the NUIO being advanced, so that those loops read and write the
-# workspace only
+# (i = 0, 1, 2) its f̂, innovation norm and own state estimate ξ̂_i,i; u, the advance flag and
+# the RK4 step; copies of the bank's scalar parameters (layout NP_*), of its state (layout NS_*)
+# and of the parameter block (OBS_*) of the NUIO being advanced; the outputs (layout NO_*).
+# The loops that compute read and write the workspace only (see _observer_lanes).
 NW_Y, NW_Y2V, NW_Y1C, NW_Y2C, NW_F, NW_R, NW_X = 0, 3, 4, 5, 6, 9, 12
-NW_U, NW_GO, NW_NSUB, NW_H, NW_HH, NW_W6, NW_WBG, NW_PS, NW_INVMU = 15, 16, 17, 18, 19, 20, 21, 22, 23
-NW_PSI = 26
-NW_OBS = NW_PSI + 12
+NW_U, NW_GO, NW_H, NW_HH, NW_W6 = 15, 16, 17, 18, 19
+NW_P = 20
+NW_S = NW_P + NP_OBS
+NW_OBS = NW_S + N_NUIO_S
+NW_OUT = NW_OBS + OBS_WIDTH
 #: Rows of the workspace :func:`nuio_bank_lanes` needs.
-N_NUIO_W = NW_OBS + OBS_WIDTH
+N_NUIO_W = NW_OUT + N_NUIO_OUT
 #: Columns of the workspace the in-loop controller gives :func:`nuio_bank_lanes`: the
 #: simulator's block of runs (:data:`ehadata.simulation.BLOCK`).
 NUIO_LANES = 32
@@ -266,7 +268,7 @@ def _affine4(d, fm, z0, z1, z2, z3):
 @nb.njit(cache=True, inline="always", error_model="numpy")
 def _observer_lanes(p, o, c, m, n_sub, i, w, in0, in1, in2):
     """Advance NUIO_i (parameter block at row ``o`` of ``p``, ψ_i in workspace rows
-    ``NW_PSI + 4i``) of lanes ``c:c + m`` by RK4 with y (scaled, workspace rows ``in0``,
+    ``NW_S + 4i``) of lanes ``c:c + m`` by RK4 with y (scaled, workspace rows ``in0``,
     ``in1``, ``in2``) and u held over ``n_sub`` substeps, then write f̂ (scaled), the
     innovation norm r_i and ξ̂_i,i to the workspace rows NW_F, NW_R, NW_X + i.
 
@@ -283,7 +285,7 @@ def _observer_lanes(p, o, c, m, n_sub, i, w, in0, in1, in2):
     for r in range(OBS_WIDTH):
         for l in range(m):
             w[NW_OBS + r, l] = p[o + r, c + l]
-    j = NW_PSI + 4 * i
+    j = NW_S + NS_PSI + 4 * i
     rb = NW_OBS + OBS_R
     b = NW_OBS + OBS_B
     f = NW_OBS + OBS_F
@@ -297,8 +299,8 @@ def _observer_lanes(p, o, c, m, n_sub, i, w, in0, in1, in2):
             c2 = w[b + 6, l] * y0 + w[b + 7, l] * y1 + w[b + 8, l] * y2
             c3 = w[b + 9, l] * y0 + w[b + 10, l] * y1 + w[b + 11, l] * y2
             ry3 = w[rb + 6, l] * y0 + w[rb + 7, l] * y1 + w[rb + 8, l] * y2
-            wbg = w[NW_WBG, l]
-            ps = w[NW_PS, l]
+            wbg = w[NW_P + NP_WBG, l]
+            ps = w[NW_P + NP_PS, l]
             f00, f01, f02, f03 = w[f, l], w[f + 1, l], w[f + 2, l], w[f + 3, l]
             f10, f11, f12, f13 = w[f + 4, l], w[f + 5, l], w[f + 6, l], w[f + 7, l]
             f20, f21, f22, f23 = w[f + 8, l], w[f + 9, l], w[f + 10, l], w[f + 11, l]
@@ -322,7 +324,7 @@ def _observer_lanes(p, o, c, m, n_sub, i, w, in0, in1, in2):
             b0, b1, b2, b3 = _affine4(d, fm, q0 + hh * a0, q1 + hh * a1, q2 + hh * a2, q3 + hh * a3)
             e0, e1, e2, e3 = _affine4(d, fm, q0 + hh * b0, q1 + hh * b1, q2 + hh * b2, q3 + hh * b3)
             m0, m1, m2, m3 = _affine4(d, fm, q0 + h * e0, q1 + h * e1, q2 + h * e2, q3 + h * e3)
-            go = w[NW_GO, l] != 0.0 and k < w[NW_NSUB, l]
+            go = w[NW_GO, l] != 0.0 and k < w[NW_P + NP_NSUB, l]
             w[j, l] = q0 + w6 * (a0 + 2.0 * (b0 + e0) + m0) if go else q0
             w[j + 1, l] = q1 + w6 * (a1 + 2.0 * (b1 + e1) + m1) if go else q1
             w[j + 2, l] = q2 + w6 * (a2 + 2.0 * (b2 + e2) + m2) if go else q2
@@ -336,9 +338,9 @@ def _observer_lanes(p, o, c, m, n_sub, i, w, in0, in1, in2):
         x2 = q2 + w[rb + 6, l] * y0 + w[rb + 7, l] * y1 + w[rb + 8, l] * y2
         x3 = q3 + w[rb + 9, l] * y0 + w[rb + 10, l] * y1 + w[rb + 11, l] * y2
         # innovation y - S_i ξ̂ weighted by W_y = diag(1/μ) [DEF-23]
-        v0 = (y0 - x0 - (x3 if i == 0 else 0.0)) * w[NW_INVMU, l]
-        v1 = (y1 - x1 - (x3 if i == 1 else 0.0)) * w[NW_INVMU + 1, l]
-        v2 = (y2 - x2 - (x3 if i == 2 else 0.0)) * w[NW_INVMU + 2, l]
+        v0 = (y0 - x0 - (x3 if i == 0 else 0.0)) * w[NW_P + NP_INVMU, l]
+        v1 = (y1 - x1 - (x3 if i == 1 else 0.0)) * w[NW_P + NP_INVMU + 1, l]
+        v2 = (y2 - x2 - (x3 if i == 2 else 0.0)) * w[NW_P + NP_INVMU + 2, l]
         w[NW_F + i, l] = x3
         w[NW_R + i, l] = math.sqrt(v0 * v0 + v1 * v1 + v2 * v2)
         w[NW_X + i, l] = x0 if i == 0 else (x1 if i == 1 else x2)
@@ -356,85 +358,88 @@ def _alarm(alarm, count, magnitude, mu, release, dwell):
 @nb.njit(cache=True, inline="always", error_model="numpy")
 def _bank_lanes(p, po, s, so, y, u_prev, advance, out, oo, w, c, m):
     """:func:`nuio_bank_lanes` on the lanes ``c:c + m`` (workspace columns ``0:m``)."""
+    # copy in, one row per loop
     for l in range(m):
         w[NW_Y, l] = y[0, c + l] * 1e3
+    for l in range(m):
         w[NW_Y + 1, l] = y[1, c + l] * 1e3
+    for l in range(m):
         w[NW_Y + 2, l] = y[2, c + l] * 1e-5
     for l in range(m):
         w[NW_U, l] = u_prev[c + l]
     for l in range(m):
         w[NW_GO, l] = advance[c + l]
+    for r in range(NP_OBS):
+        for l in range(m):
+            w[NW_P + r, l] = p[po + r, c + l]
+    for r in range(N_NUIO_S):
+        for l in range(m):
+            w[NW_S + r, l] = s[so + r, c + l]
     n_sub = 0
     for l in range(m):
-        n_sub = max(n_sub, int(p[po + NP_NSUB, c + l]))
-    for l in range(m):
-        h = p[po + NP_TS, c + l] / p[po + NP_NSUB, c + l]
-        w[NW_NSUB, l] = p[po + NP_NSUB, c + l]
+        n_sub = max(n_sub, int(w[NW_P + NP_NSUB, l]))
+        h = w[NW_P + NP_TS, l] / w[NW_P + NP_NSUB, l]
         w[NW_H, l] = h
         w[NW_HH, l] = 0.5 * h
         w[NW_W6, l] = h / 6.0
-    for l in range(m):
-        w[NW_WBG, l] = p[po + NP_WBG, c + l]
-    for l in range(m):
-        w[NW_PS, l] = p[po + NP_PS, c + l]
-    for r in range(3):
-        for l in range(m):
-            w[NW_INVMU + r, l] = p[po + NP_INVMU + r, c + l]
-    for r in range(12):
-        for l in range(m):
-            w[NW_PSI + r, l] = s[so + NS_PSI + r, c + l]
     # NUIO 3, then 2, then 1: with input compensation a later NUIO uses the earlier estimates;
     # NP_COMP bit 0: NUIO1 inputs, bit 1: NUIO2 input (SPEC §5.4.8 (iii))
     _observer_lanes(p, po + NP_OBS + 2 * OBS_WIDTH, c, m, n_sub, 2, w, NW_Y, NW_Y + 1, NW_Y + 2)
     for l in range(m):
-        comp = int(p[po + NP_COMP, c + l])
+        comp = int(w[NW_P + NP_COMP, l])
         y2 = w[NW_Y + 2, l]
-        w[NW_Y2V, l] = y2 - w[NW_F + 2, l] if ((comp & 2) != 0 and s[so + NS_ALARM + 2, c + l] != 0.0) else y2
+        w[NW_Y2V, l] = y2 - w[NW_F + 2, l] if ((comp & 2) != 0 and w[NW_S + NS_ALARM + 2, l] != 0.0) else y2
     _observer_lanes(p, po + NP_OBS + OBS_WIDTH, c, m, n_sub, 1, w, NW_Y, NW_Y + 1, NW_Y2V)
     for l in range(m):
-        comp1 = (int(p[po + NP_COMP, c + l]) & 1) != 0
+        comp1 = (int(w[NW_P + NP_COMP, l]) & 1) != 0
         y1, y2 = w[NW_Y + 1, l], w[NW_Y + 2, l]
-        w[NW_Y1C, l] = y1 - w[NW_F + 1, l] if (comp1 and s[so + NS_ALARM + 1, c + l] != 0.0) else y1
-        w[NW_Y2C, l] = y2 - w[NW_F + 2, l] if (comp1 and s[so + NS_ALARM + 2, c + l] != 0.0) else y2
+        w[NW_Y1C, l] = y1 - w[NW_F + 1, l] if (comp1 and w[NW_S + NS_ALARM + 1, l] != 0.0) else y1
+        w[NW_Y2C, l] = y2 - w[NW_F + 2, l] if (comp1 and w[NW_S + NS_ALARM + 2, l] != 0.0) else y2
     _observer_lanes(p, po + NP_OBS, c, m, n_sub, 0, w, NW_Y, NW_Y1C, NW_Y2C)
-    for r in range(12):
-        for l in range(m):
-            s[so + NS_PSI + r, c + l] = w[NW_PSI + r, l]
+    q = NW_P
+    t = NW_S
+    o = NW_OUT
     for l in range(m):
-        cl = c + l
         f1, f2, f3 = w[NW_F, l], w[NW_F + 1, l], w[NW_F + 2, l]
         r1, r2, r3 = w[NW_R, l], w[NW_R + 1, l], w[NW_R + 2, l]
-        out[oo + NO_X1, cl] = w[NW_X, l] * 1e-3
-        out[oo + NO_X2, cl] = w[NW_X + 1, l] * 1e-3
-        out[oo + NO_X3, cl] = w[NW_X + 2, l] * 1e5
-        out[oo + NO_FHAT, cl] = f1 * 1e-3
-        out[oo + NO_FHAT + 1, cl] = f2 * 1e-3
-        out[oo + NO_FHAT + 2, cl] = f3 * 1e5
-        out[oo + NO_RES, cl] = r1
-        out[oo + NO_RES + 1, cl] = r2
-        out[oo + NO_RES + 2, cl] = r3
+        w[o + NO_X1, l] = w[NW_X, l] * 1e-3
+        w[o + NO_X2, l] = w[NW_X + 1, l] * 1e-3
+        w[o + NO_X3, l] = w[NW_X + 2, l] * 1e5
+        w[o + NO_FHAT, l] = f1 * 1e-3
+        w[o + NO_FHAT + 1, l] = f2 * 1e-3
+        w[o + NO_FHAT + 2, l] = f3 * 1e5
+        w[o + NO_RES, l] = r1
+        w[o + NO_RES + 1, l] = r2
+        w[o + NO_RES + 2, l] = r3
         # detection with persistence and hysteresis [DEF-22], on |f̂_si| [RES-23]
-        dwell = p[po + NP_DWELL, cl]
-        release = p[po + NP_RELEASE, cl]
-        a1, c1 = _alarm(s[so + NS_ALARM, cl], s[so + NS_COUNT, cl], abs(f1), p[po + NP_MU, cl], release, dwell)
-        a2, c2 = _alarm(s[so + NS_ALARM + 1, cl], s[so + NS_COUNT + 1, cl], abs(f2), p[po + NP_MU + 1, cl],
+        dwell = w[q + NP_DWELL, l]
+        release = w[q + NP_RELEASE, l]
+        a1, c1 = _alarm(w[t + NS_ALARM, l], w[t + NS_COUNT, l], abs(f1), w[q + NP_MU, l], release, dwell)
+        a2, c2 = _alarm(w[t + NS_ALARM + 1, l], w[t + NS_COUNT + 1, l], abs(f2), w[q + NP_MU + 1, l],
                         release, dwell)
-        a3, c3 = _alarm(s[so + NS_ALARM + 2, cl], s[so + NS_COUNT + 2, cl], abs(f3), p[po + NP_MU + 2, cl],
+        a3, c3 = _alarm(w[t + NS_ALARM + 2, l], w[t + NS_COUNT + 2, l], abs(f3), w[q + NP_MU + 2, l],
                         release, dwell)
-        s[so + NS_ALARM, cl], s[so + NS_ALARM + 1, cl], s[so + NS_ALARM + 2, cl] = a1, a2, a3
-        s[so + NS_COUNT, cl], s[so + NS_COUNT + 1, cl], s[so + NS_COUNT + 2, cl] = c1, c2, c3
-        out[oo + NO_ALARM, cl] = a1
-        out[oo + NO_ALARM + 1, cl] = a2
-        out[oo + NO_ALARM + 2, cl] = a3
+        w[t + NS_ALARM, l], w[t + NS_ALARM + 1, l], w[t + NS_ALARM + 2, l] = a1, a2, a3
+        w[t + NS_COUNT, l], w[t + NS_COUNT + 1, l], w[t + NS_COUNT + 2, l] = c1, c2, c3
+        w[o + NO_ALARM, l] = a1
+        w[o + NO_ALARM + 1, l] = a2
+        w[o + NO_ALARM + 2, l] = a3
         # isolation by innovation consistency [DEF-23]: exactly one alarmed NUIO consistent
-        ok1 = a1 != 0.0 and r1 < p[po + NP_RHO, cl]
-        ok2 = a2 != 0.0 and r2 < p[po + NP_RHO + 1, cl]
-        ok3 = a3 != 0.0 and r3 < p[po + NP_RHO + 2, cl]
+        ok1 = a1 != 0.0 and r1 < w[q + NP_RHO, l]
+        ok2 = a2 != 0.0 and r2 < w[q + NP_RHO + 1, l]
+        ok3 = a3 != 0.0 and r3 < w[q + NP_RHO + 2, l]
         n_ok = (1 if ok1 else 0) + (1 if ok2 else 0) + (1 if ok3 else 0)
         single = 1.0 if ok1 else (2.0 if ok2 else 3.0)
         alarmed = a1 != 0.0 or a2 != 0.0 or a3 != 0.0
-        out[oo + NO_ISO, cl] = (single if n_ok == 1 else float(ISOLATED_UNISOLABLE)) if alarmed \
+        w[o + NO_ISO, l] = (single if n_ok == 1 else float(ISOLATED_UNISOLABLE)) if alarmed \
             else float(ISOLATED_NONE)
+    # copy out, one row per loop
+    for r in range(N_NUIO_S):
+        for l in range(m):
+            s[so + r, c + l] = w[NW_S + r, l]
+    for r in range(N_NUIO_OUT):
+        for l in range(m):
+            out[oo + r, c + l] = w[NW_OUT + r, l]
 
 
 @nb.njit(cache=True, inline="always", error_model="numpy")
