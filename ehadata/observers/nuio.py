@@ -479,9 +479,11 @@ def nuio_bank_lanes(p, po, s, so, y, u_prev, advance, out, oo, w):
     w : ndarray, shape (N_NUIO_W, m), m >= 1
         Workspace, overwritten; it must not overlap the other arrays.
     """
-    nl = y.shape[1]
-    width = w.shape[1]
-    for c in range(0, nl, width):
+    # unsigned lane indices, so that the compiler sees that they are not negative (no
+    # wraparound test on the indices c + l) and vectorises the copies to and from the workspace
+    nl = np.uint64(y.shape[1])
+    width = np.uint64(w.shape[1])
+    for c in range(np.uint64(0), nl, width):
         _bank_lanes(p, po, s, so, y, u_prev, advance, out, oo, w, c, min(width, nl - c))
 
 
