@@ -2,11 +2,14 @@
 
 25 s simulated at the controller's default steps (T_s = 1e-4 s, plant RK4 h = 1e-4 s), the
 C6-C1 scenario (ch6 disturbance, three sensor faults at 5 s), recorded every 10 ms. The
-numba compile is done by a warm-up run outside the timing.
+numba compile is done by a warm-up run outside the timing. The naive baseline (the
+controller stepped from Python, the plant by solve_ivp Radau restarted at every sample, as
+in ``bench_simulate.py``) runs ``--baseline-duration`` seconds of the fault-free scenario and
+is scaled; the ratio is printed.
 
 Usage::
 
-    python benchmarks/bench_ch6.py [--batch 256] [--repeats 3] [--duration 25]
+    python benchmarks/bench_ch6.py [--batch 256] [--repeats 3] [--duration 25] [--baseline-duration 0.05]
 """
 
 from __future__ import annotations
@@ -14,6 +17,7 @@ from __future__ import annotations
 import argparse
 import time
 
+from bench_simulate import naive_baseline
 from ehadata.reproduce.ch6 import SENSORS, scenario
 from ehadata.simulation import simulate
 
@@ -24,6 +28,7 @@ def main(argv=None) -> None:
     ap.add_argument("--repeats", type=int, default=3, help="timed batches (median reported)")
     ap.add_argument("--duration", type=float, default=25.0, help="simulated seconds per run")
     ap.add_argument("--controller", default="ch6-proposed")
+    ap.add_argument("--baseline-duration", type=float, default=0.05, help="simulated seconds of the naive loop")
     args = ap.parse_args(argv)
     base = scenario(args.controller, faults=SENSORS, disturbance="ch6")
     from dataclasses import replace
@@ -36,13 +41,19 @@ def main(argv=None) -> None:
         res = simulate([sc] * args.batch, record_interval_s=0.01)
         cpu.append(time.process_time() - c0)
         wall.append(time.perf_counter() - w0)
-        assert (res.status == 0).all() or True
     cpu.sort()
     wall.sort()
     med_cpu, med_wall = cpu[len(cpu) // 2], wall[len(wall) // 2]
     print(f"{args.controller}: batch {args.batch}, {args.duration:g} s simulated, T_s = {sc.sample_time_s:g} s, "
-          f"h = {sc.plant_step_s:g} s")
+          f"h = {sc.plant_step_s:g} s, {int((res.status != 0).sum())} of {args.batch} runs diverged")
     print(f"median CPU {1e3 * med_cpu / args.batch:.1f} ms/run, {args.batch / med_wall:.1f} runs/s (wall)")
+    # the naive loop on the fault-free scenario (its cost is the per-sample solve_ivp, faults or not)
+    healthy = replace(sc, faults=())
+    naive_baseline(replace(healthy, duration_s=0.002))                    # compile the controller step
+    naive_s = naive_baseline(replace(healthy, duration_s=args.baseline_duration)) / args.baseline_duration
+    print(f"naive baseline (Python controller step + solve_ivp Radau restarted every sample): "
+          f"{naive_s * args.duration:.0f} s CPU per run (measured on {args.baseline_duration:g} s, scaled); "
+          f"speed-up {naive_s * args.duration / (med_cpu / args.batch):.0f}x")
 
 
 if __name__ == "__main__":

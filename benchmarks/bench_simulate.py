@@ -67,11 +67,16 @@ def _pool_task(args):
     return n
 
 
-def naive_baseline(controller: str, duration_s: float) -> float:
-    """CPU seconds for one run of ``duration_s`` with solve_ivp restarted at every sample."""
-    sc = scenario_from_dict({"duration_s": duration_s, "controller": controller, "disturbance": "light",
-                             "reference": "ch4", "faults": [{"kind": "leakage", "ct0": 2.5e-8, "alpha_per_s": 10.0,
-                                                             "onset_s": duration_s / 2}]})
+def naive_scenario(controller: str, duration_s: float):
+    """The baseline's run: light disturbance, ch4 reference, a leakage fault from mid-run."""
+    return scenario_from_dict({"duration_s": duration_s, "controller": controller, "disturbance": "light",
+                               "reference": "ch4", "faults": [{"kind": "leakage", "ct0": 2.5e-8,
+                                                               "alpha_per_s": 10.0, "onset_s": duration_s / 2}]})
+
+
+def naive_baseline(sc) -> float:
+    """CPU seconds for scenario ``sc`` (one fault, or none) run the naive way: the controller
+    stepped from Python, the plant integrated by solve_ivp restarted at every sample."""
     ctrl, ts = sc.controller, sc.sample_time_s
     params = ctrl.parameters(sc.plant, ts)
     ref = np.empty(4)
@@ -79,7 +84,7 @@ def naive_baseline(controller: str, duration_s: float) -> float:
     state = ctrl.initial_state(sc.initial_measurement(), ref.copy(), params)
     pp, dp = sc.true_plant.vector(), sc.disturbance.vector()
     ft = fault_table(sc.faults, 1)
-    onset = sc.faults[0].onset_s
+    onset = sc.faults[0].onset_s if sc.faults else np.inf
     x = sc.initial_state()
     u_prev = 0.0
     t0 = time.process_time()
@@ -135,8 +140,8 @@ def main() -> None:
         done = sum(pool.map(_pool_task, tasks))
         wall = time.perf_counter() - t0
 
-    naive_baseline(args.controller, 0.002)  # compile the batched step outside the timing
-    base = naive_baseline(args.controller, args.baseline_duration)
+    naive_baseline(naive_scenario(args.controller, 0.002))  # compile the batched step outside the timing
+    base = naive_baseline(naive_scenario(args.controller, args.baseline_duration))
     base_per_run = base / args.baseline_duration * args.duration
     print()
     print(f"controller {args.controller}, {args.duration:g} s per run, batches of {args.runs}, "
