@@ -735,7 +735,7 @@ def _schedule(scenarios) -> np.ndarray:
         if sc.disturbance.leak_coefficient:
             leaks.append(sc.disturbance.leak_start_s)
         return (min(leaks, default=math.inf), any(not f.kind.startswith("sensor_") for f in sc.faults),
-                any(f.kind.startswith("sensor_") for f in sc.faults), bool(np.any(sc.sensors.vector() > 0.0)), i)
+                any(f.kind.startswith("sensor_") for f in sc.faults), not sc.sensors.is_ideal, i)
 
     return np.array(sorted(range(len(scenarios)), key=cost), dtype=np.int64)
 

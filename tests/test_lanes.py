@@ -12,20 +12,9 @@ from ehadata.scenario import scenario_from_dict
 from ehadata.simulation import BLOCK, simulate
 
 
-@dataclass(frozen=True, kw_only=True)
-class _ScalarProposed(Ch4Proposed):
-    """The proposed law without its lane kernel: the simulator must fall back to the scalar kernel."""
-    lane_kernel = None
-
-
-@dataclass(frozen=True, kw_only=True)
-class _ScalarPid(Ch4Pid):
-    lane_kernel = None
-
-
-@dataclass(frozen=True, kw_only=True)
-class _ScalarBctde(Ch4Bctde):
-    lane_kernel = None
+def _scalar(cls):
+    """``cls`` without its lane kernel: the simulator must fall back to the scalar kernel."""
+    return dataclass(frozen=True, kw_only=True)(type(f"_Scalar{cls.__name__}", (cls,), {"lane_kernel": None}))
 
 
 def _runs(controller, n, duration_s=0.6):
@@ -60,8 +49,7 @@ def _with(controller_obj, scenarios):
     return [replace(sc, controller=controller_obj) for sc in scenarios]
 
 
-@pytest.mark.parametrize("lanes, scalar", [(Ch4Proposed, _ScalarProposed), (Ch4Pid, _ScalarPid),
-                                           (Ch4Bctde, _ScalarBctde)])
+@pytest.mark.parametrize("lanes, scalar", [(cls, _scalar(cls)) for cls in (Ch4Proposed, Ch4Pid, Ch4Bctde)])
 def test_lane_kernel_gives_the_bits_of_the_scalar_kernel(lanes, scalar):
     base = _runs("ch4-proposed", 6)
     fast = simulate(_with(lanes(), base))
@@ -103,21 +91,6 @@ def test_controller_step_is_the_lane_kernel_on_one_column():
     assert np.all(np.isfinite(u)) and np.unique(u).size == n
 
 
-@dataclass(frozen=True, kw_only=True)
-class _ScalarCh6Proposed(Ch6Proposed):
-    lane_kernel = None
-
-
-@dataclass(frozen=True, kw_only=True)
-class _ScalarCh6Dsnuio(Ch6Dsnuio):
-    lane_kernel = None
-
-
-@dataclass(frozen=True, kw_only=True)
-class _ScalarCh6Dseso(Ch6Dseso):
-    lane_kernel = None
-
-
 def _ch6_runs(n, duration_s=0.6):
     """``n`` chapter-6 runs: sensor faults inside samples, noise, and the bank's options varied."""
     variants = ({}, {"state_source": "nuio", "valve_gain_pressure": "nuio", "latch_reconfiguration": False},
@@ -142,8 +115,7 @@ def _as(cls, controller):
     return cls(**{f.name: getattr(controller, f.name) for f in fields(controller) if f.init})
 
 
-@pytest.mark.parametrize("lanes, scalar", [(Ch6Proposed, _ScalarCh6Proposed), (Ch6Dsnuio, _ScalarCh6Dsnuio),
-                                           (Ch6Dseso, _ScalarCh6Dseso)])
+@pytest.mark.parametrize("lanes, scalar", [(cls, _scalar(cls)) for cls in (Ch6Proposed, Ch6Dsnuio, Ch6Dseso)])
 def test_ch6_lane_kernel_gives_the_bits_of_the_scalar_kernel(lanes, scalar):
     base = _ch6_runs(6)
     fast = simulate([replace(sc, controller=_as(lanes, sc.controller)) for sc in base])
