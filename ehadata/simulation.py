@@ -381,16 +381,14 @@ def _measure(ls, y):
 
 
 @nb.njit(cache=True, error_model="numpy")
-def _noise_and_quantise(y, rng, sp):
+def _noise_and_quantise(y, rng, sp, noisy):
     """Add each channel's seeded Gaussian noise and quantise, every run of a block at once;
     ``sp`` is the (field, run) sensor array and a run draws its normals in channel order from
-    its own stream."""
+    its own stream. ``noisy[c]`` says whether any run of the block has noise on channel ``c``;
+    a channel without draws is skipped whole (the per-run rule below would draw nothing)."""
     nl = y.shape[1]
     for c in range(3):
-        noisy = False
-        for l in range(nl):
-            noisy = noisy or sp[c, l] > 0.0
-        if not noisy:           # no draws on a noise-free channel (the rule below, skipped whole)
+        if not noisy[c]:
             continue
         for l in range(nl):
             sigma = sp[c, l]
@@ -499,6 +497,7 @@ def _simulate_batch(kernel, lane_kernel, use_lanes, pp_all, dp_all, ft_all, nf_a
         last_rec = np.full(nl, -1, dtype=np.int64)
         j0 = 0                           # the first buffered record
         has_sensor = np.zeros(nl, dtype=np.bool_)
+        noisy_channel = np.zeros(3, dtype=np.bool_)   # any run of the block with noise on the channel
         rot = np.empty((8, nl))          # half-step rotations of the forcing, regular and leakage step
         u_prev = np.zeros(nl)
         shared_ref = True
@@ -516,6 +515,8 @@ def _simulate_batch(kernel, lane_kernel, use_lanes, pp_all, dp_all, ft_all, nf_a
             div_reason[r] = 0
             for c in range(6):
                 noisy = noisy or sp[c, l] > 0.0
+            for c in range(3):
+                noisy_channel[c] = noisy_channel[c] or sp[c, l] > 0.0
             for i in range(nf_all[r]):
                 if ft_all[r, i, FT_KIND] == KIND_SENSOR:
                     has_sensor[l] = True
@@ -551,7 +552,7 @@ def _simulate_batch(kernel, lane_kernel, use_lanes, pp_all, dp_all, ft_all, nf_a
                             if ft_all[r, i, FT_KIND] == KIND_SENSOR:
                                 y_l[int(ft_all[r, i, FT_P0]), l] += sf[l, i]
             if noisy:
-                _noise_and_quantise(y_l, rng, sp)
+                _noise_and_quantise(y_l, rng, sp, noisy_channel)
             # -- 2. control
             if shared_ref:
                 reference_derivatives(t, rp_all[b0], ref[0])
