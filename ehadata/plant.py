@@ -22,6 +22,7 @@ import math
 import numba as nb
 import numpy as np
 
+from ehadata import _jit  # noqa: F401  (interleaves the loops compiled below; see ehadata._jit)
 from ehadata import vecmath as vm
 from ehadata.faults import (FT_END, FT_KIND, FT_ONSET, FT_P0, KIND_LEAKAGE, KIND_LOE, KIND_VBIAS)
 

@@ -19,6 +19,7 @@ from dataclasses import dataclass, field
 import numba as nb
 import numpy as np
 
+from ehadata import _jit  # noqa: F401  (interleaves the loops compiled below; see ehadata._jit)
 from ehadata.errors import ConfigError, bad_value
 
 REF_ZERO, REF_SINE, REF_SMOOTH_COSINE, REF_MULTISTEP = 0, 1, 2, 3

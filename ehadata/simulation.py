@@ -38,6 +38,7 @@ from dataclasses import dataclass
 import numba as nb
 import numpy as np
 
+from ehadata import _jit  # noqa: F401  (interleaves the loops compiled below; see ehadata._jit)
 from ehadata import vecmath as vm
 from ehadata.controllers.base import (KERNEL_TYPE, LANE_KERNEL_TYPE, compiled_kernel, compiled_lane_kernel,
                                       no_lane_kernel)

@@ -50,6 +50,8 @@ from llvmlite import ir
 from numba.core import types
 from numba.core.extending import intrinsic
 
+from ehadata import _jit  # noqa: F401  (interleaves the loops compiled below; see ehadata._jit)
+
 __all__ = ["float_bits", "bits_float", "exp", "tanh", "cbrt", "log", "cos_2pi"]
 
 

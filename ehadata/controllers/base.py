@@ -57,6 +57,7 @@ from typing import ClassVar
 import numba as nb
 import numpy as np
 
+from ehadata import _jit  # noqa: F401  (interleaves the loops compiled below; see ehadata._jit)
 from ehadata.errors import ConfigError, bad_value
 from ehadata.params import PlantParameters
 from ehadata.result import SignalSpec

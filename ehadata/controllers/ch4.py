@@ -34,6 +34,7 @@ from typing import ClassVar
 import numba as nb
 import numpy as np
 
+from ehadata import _jit  # noqa: F401  (interleaves the loops compiled below; see ehadata._jit)
 from ehadata import vecmath as vm
 from ehadata.controllers.base import LANE_KERNEL_SIGNATURE, Controller, non_negative, on_one_column, positive
 from ehadata.errors import bad_value

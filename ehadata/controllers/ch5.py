@@ -101,6 +101,7 @@ from typing import ClassVar
 import numba as nb
 import numpy as np
 
+from ehadata import _jit  # noqa: F401  (interleaves the loops compiled below; see ehadata._jit)
 from ehadata.controllers.base import Controller, non_negative, positive
 from ehadata.errors import bad_value
 from ehadata.observers.ndo import (RLS_SIZE, adaptive_loe_step, g3, ndo1_step, ndo2_step,

@@ -42,6 +42,7 @@ from typing import ClassVar
 import numba as nb
 import numpy as np
 
+from ehadata import _jit  # noqa: F401  (interleaves the loops compiled below; see ehadata._jit)
 from ehadata.controllers.base import LANE_KERNEL_SIGNATURE, Controller, on_one_column, positive
 from ehadata.errors import bad_value
 from ehadata.observers.eso import (ES_PHI1, ES_PHI2, N_ESO_P, N_ESO_S, EsoGains, eso_initial_state, eso_lanes,

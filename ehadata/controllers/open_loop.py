@@ -18,6 +18,7 @@ from typing import ClassVar
 import numba as nb
 import numpy as np
 
+from ehadata import _jit  # noqa: F401  (interleaves the loops compiled below; see ehadata._jit)
 from ehadata.controllers.base import Controller
 from ehadata.errors import ConfigError, bad_value
 

@@ -46,6 +46,7 @@ import math
 import numba as nb
 import numpy as np
 
+from ehadata import _jit  # noqa: F401  (interleaves the loops compiled below; see ehadata._jit)
 from ehadata.controllers.ch4 import C_ARM, C_MU, N_COMMON_S, S_CHI0, S_X3_PREV, _Ch4Base, front_end
 from ehadata.controllers.ch4 import Ch4Proposed
 from ehadata.diagnosers.base import Diagnoser

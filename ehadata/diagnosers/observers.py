@@ -47,6 +47,7 @@ import math
 import numba as nb
 import numpy as np
 
+from ehadata import _jit  # noqa: F401  (interleaves the loops compiled below; see ehadata._jit)
 from ehadata.controllers.ch5 import _Ch5Base
 from ehadata.controllers.ch6 import _Ch6Base
 from ehadata.diagnosers.base import Diagnoser

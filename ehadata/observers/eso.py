@@ -37,6 +37,7 @@ from dataclasses import dataclass
 import numba as nb
 import numpy as np
 
+from ehadata import _jit  # noqa: F401  (interleaves the loops compiled below; see ehadata._jit)
 from ehadata.errors import bad_value
 from ehadata.params import PlantParameters
 

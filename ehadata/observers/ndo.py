@@ -32,6 +32,8 @@ import math
 import numba as nb
 import numpy as np
 
+from ehadata import _jit  # noqa: F401  (interleaves the loops compiled below; see ehadata._jit)
+
 
 @nb.njit(cache=True, inline="always")
 def g3(w_a, p_a, p_s, p_l, sign):

@@ -54,6 +54,7 @@ from dataclasses import dataclass, field
 import numba as nb
 import numpy as np
 
+from ehadata import _jit  # noqa: F401  (interleaves the loops compiled below; see ehadata._jit)
 from ehadata.errors import bad_value
 from ehadata.observers.nuio_gains import SENSORS, STATE_SCALE, NuioGains, default_gains, scaled_model
 from ehadata.params import PlantParameters
