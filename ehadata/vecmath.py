@@ -19,7 +19,7 @@ exact result:
 ==============  =========================================  ================================
 function        domain                                     max error measured
 ==============  =========================================  ================================
-``exp(x)``      every double; inf above x = 709.78;        0.88 ulp; subnormal results
+``exp(x)``      every double; inf above x = 709.78;        0.90 ulp; subnormal results
                 gradual underflow below x = -708.40 (no    (x < -708.40) 0.75 of their
                 flush), 0 below x = -745.14                spacing
 ``tanh(x)``     every double; exactly +-1 for |x| > 19.06  1.31 ulp (just above the switch
@@ -163,11 +163,14 @@ def _pow2(n):
 
 @nb.njit(cache=True, inline="always", error_model="numpy")
 def exp(x):
-    """e**x for every double, branch-free; max error 0.88 ulp (measured).
+    """e**x for every double, branch-free; max error 0.90 ulp (measured).
 
     Cody-Waite reduction ``x = n ln2 + r``, ``n = round(x / ln2)``, ``|r| <= ln2/2`` with
     ``ln2`` in two parts (``x - n ln2_hi`` is exact), ``e**r = 1 + (hi + (r^2 q(r) - lo))``
-    with ``r = hi - lo`` and ``q`` a Taylor series, and ``e**x = 2**n1 (2**n2 e**r)``,
+    with ``r = hi - lo`` and ``q`` a Taylor series evaluated by Estrin's scheme (pairs, then
+    powers r^2, r^4, r^8: a dependency chain of 11 operations from r instead of Horner's 26, which
+    matters because the friction ``tanh`` of every RK4 stage waits for it; Estrin since 0.3.0,
+    Horner measured 0.83-0.88 ulp), and ``e**x = 2**n1 (2**n2 e**r)``,
     ``n1 = floor(n/2)``, ``n2 = n - n1``, so that both scale factors are normal doubles and
     results below the normal range underflow gradually (one rounding of the already rounded
     ``2**n2 e**r``). x > 709.78 gives inf, x < -745.14 gives 0, nan gives nan.
@@ -180,9 +183,11 @@ def exp(x):
     hi = xc - n_float * _LN2_HI
     lo = n_float * _LN2_LO
     r = hi - lo
-    q = _E2 + r * (_E3 + r * (_E4 + r * (_E5 + r * (_E6 + r * (_E7 + r * (
-        _E8 + r * (_E9 + r * (_E10 + r * (_E11 + r * (_E12 + r * _E13))))))))))
-    exp_r = 1.0 + (hi + (r * r * q - lo))
+    r2 = r * r
+    r4 = r2 * r2
+    q = ((_E2 + r * _E3) + r2 * (_E4 + r * _E5)) + r4 * ((_E6 + r * _E7) + r2 * (_E8 + r * _E9)) \
+        + (r4 * r4) * ((_E10 + r * _E11) + r2 * (_E12 + r * _E13))
+    exp_r = 1.0 + (hi + (r2 * q - lo))
     n1 = n >> 1
     return exp_r * _pow2(n - n1) * _pow2(n1)
 
