@@ -24,24 +24,21 @@ import sys
 from pathlib import Path
 
 CHILD = """
-import dataclasses, resource, sys
+import dataclasses, sys
 sys.path[:0] = [{tree!r}, {bench!r}]  # before the working directory and any installed ehadata
 import ehadata
 assert ehadata.__file__.startswith({tree!r}), ehadata.__file__
-from bench_simulate import scenarios
+from bench_simulate import scenarios, time_batch
 from ehadata.reproduce.ch4 import scenario as ch4_scenario
-from ehadata.simulation import simulate
 kind, dur, reps, n = {kind!r}, {dur!r}, {reps!r}, 256
 if kind == "mix":
     sc = scenarios(n, "ch4-proposed", dur)
 else:
     sc = [dataclasses.replace(ch4_scenario("ch4-proposed", fault=False), duration_s=dur)] * n
+scale = 1e3 / n * 30.0 / dur
 for _ in range(reps):
-    r0 = resource.getrusage(resource.RUSAGE_SELF)
-    simulate(sc, record_interval_s=1e-3)
-    r1 = resource.getrusage(resource.RUSAGE_SELF)
-    scale = 1e3 / n * 30.0 / dur
-    print((r1.ru_utime - r0.ru_utime) * scale, (r1.ru_stime - r0.ru_stime) * scale, flush=True)
+    user, system = time_batch(sc, 1e-3)
+    print(user * scale, system * scale, flush=True)
 """
 
 
