@@ -179,15 +179,17 @@ R_X, R_Y, R_U, R_REF, R_MAG, R_ACT, R_LOG = 0, 3, 6, 7, 8, 14, 20
 
 
 @nb.njit(cache=True)
-def _flush_records(buf, count, j0, b0, out_row, last_rec, x_rec_all, y_rec_all, u_rec_all, r_rec_all, mag_rec_all,
-                   act_rec_all, log_rec_all):
+def _flush_records(buf, count, j0, b0, out_row, last_rec, nf_all, x_rec_all, y_rec_all, u_rec_all, r_rec_all,
+                   mag_rec_all, act_rec_all, log_rec_all):
     """Copy the block's ``count`` buffered records (records ``j0...``) to the outputs, each run
     to its output row ``out_row`` and up to its last recorded sample ``last_rec`` (a diverged
-    run's later records stay NaN)."""
+    run's later records stay NaN). The ground truth of a run without faults is zero throughout:
+    it is neither buffered nor copied, as the outputs are zero-filled (:func:`_record_array`)."""
     n_log = log_rec_all.shape[2]
     for l in range(buf.shape[2]):
         r = out_row[b0 + l]
         n = min(count, last_rec[l] - j0 + 1)
+        faulty = nf_all[b0 + l] > 0
         for jj in range(n):
             j = j0 + jj
             for c in range(3):
@@ -195,9 +197,10 @@ def _flush_records(buf, count, j0, b0, out_row, last_rec, x_rec_all, y_rec_all, 
                 y_rec_all[r, j, c] = buf[R_Y + c, jj, l]
             u_rec_all[r, j] = buf[R_U, jj, l]
             r_rec_all[r, j] = buf[R_REF, jj, l]
-            for c in range(6):
-                mag_rec_all[r, j, c] = buf[R_MAG + c, jj, l]
-                act_rec_all[r, j, c] = np.int8(buf[R_ACT + c, jj, l])
+            if faulty:
+                for c in range(6):
+                    mag_rec_all[r, j, c] = buf[R_MAG + c, jj, l]
+                    act_rec_all[r, j, c] = np.int8(buf[R_ACT + c, jj, l])
             for c in range(n_log):
                 log_rec_all[r, j, c] = buf[R_LOG + c, jj, l]
 
@@ -621,11 +624,11 @@ def _simulate_batch(kernel, lane_kernel, use_lanes, pp_all, dp_all, ft_all, nf_a
                     for l in range(nl):
                         buf[R_LOG + c, jj, l] = log_l[c, l]
                 for l in range(nl):
-                    if active[l]:
+                    if active[l] and nf_all[b0 + l] > 0:    # no faults: zero truth, never copied
                         _record_truth(t, ft_all, b0 + l, nf_all[b0 + l], sf, l, buf, jj)
                 if jj == CHUNK - 1:
-                    _flush_records(buf, CHUNK, j0, b0, out_row, last_rec, x_rec_all, y_rec_all, u_rec_all, r_rec_all,
-                                   mag_rec_all, act_rec_all, log_rec_all)
+                    _flush_records(buf, CHUNK, j0, b0, out_row, last_rec, nf_all, x_rec_all, y_rec_all, u_rec_all,
+                                   r_rec_all, mag_rec_all, act_rec_all, log_rec_all)
                     j0 += CHUNK
             # -- 3. plant over [t, t + ts) with the command held; finer steps under leakage
             n_max = _plan_steps(ls, fts, dp, rot, t, t_end, ts, n_sub, n_sub_leak)
@@ -682,8 +685,8 @@ def _simulate_batch(kernel, lane_kernel, use_lanes, pp_all, dp_all, ft_all, nf_a
                         log_rec_all[r, jj, c] = np.nan
                     for c in range(6):
                         mag_rec_all[r, jj, c] = np.nan
-        _flush_records(buf, (n_samples - 1) // rec_every + 1 - j0, j0, b0, out_row, last_rec, x_rec_all, y_rec_all,
-                       u_rec_all, r_rec_all, mag_rec_all, act_rec_all, log_rec_all)
+        _flush_records(buf, (n_samples - 1) // rec_every + 1 - j0, j0, b0, out_row, last_rec, nf_all, x_rec_all,
+                       y_rec_all, u_rec_all, r_rec_all, mag_rec_all, act_rec_all, log_rec_all)
 
 
 def _truth_specs() -> tuple[SignalSpec, ...]:

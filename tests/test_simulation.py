@@ -131,6 +131,25 @@ def test_ground_truth_follows_the_fault_profiles():
     assert active[:, 1][t >= 0.9].max() == 0
 
 
+def test_fault_free_runs_have_zero_truth_beside_faulty_runs():
+    """Fault-free runs skip the truth bookkeeping (their outputs stay zero): in a batch of 40
+    runs (two blocks), half of them faulty, their truth is zero and the faulty runs' truth is
+    what they get alone."""
+    faults = [{"kind": "valve_bias", "bias_v": 0.05, "onset_s": 0.1},
+              {"kind": "sensor_pressure", "theta": {"kind": "step", "offset": 1e5}, "onset_s": 0.15}]
+    scs = [_scenario(duration_s=0.3, seed=i, faults=[] if i % 2 else [faults[(i // 2) % 2]]) for i in range(40)]
+    res = simulate(scs)
+    truth = [k for k, spec in res.specs.items() if spec.group == "truth"]
+    assert len(truth) == 7
+    for i in range(1, 40, 2):
+        assert all(not res[k][i].any() for k in truth), i
+    for i in (0, 2, 36, 38):
+        solo = simulate(scs[i])
+        assert res["fault_active"][i].any()
+        for k in truth:
+            assert np.array_equal(res[k][i], solo[k][0]), (i, k)
+
+
 def test_sensor_fault_enters_the_measurement_only():
     sc = _scenario(sensors="ideal", faults=[{"kind": "sensor_velocity",
                                              "theta": {"kind": "step", "offset": 0.01}, "onset_s": 0.5}])
