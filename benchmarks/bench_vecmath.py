@@ -2,7 +2,7 @@
 
 For each function, an ``njit(error_model="numpy")`` loop ``out[i] = f(a[i])`` over 10^6
 float64 arguments (in the range the simulator uses) is timed with the vecmath function and
-with the libm one (``math.exp``, ``math.tanh``, ``np.cbrt``, ``math.log``,
+with the libm one (``math.exp``, ``math.tanh``, ``np.cbrt(x * x)`` with the sign of x, ``math.log``,
 ``math.cos(2 pi u)``); the median of ``--repeats`` wall-clock times is printed per element,
 with the ratio libm / vecmath (> 1: vecmath is faster). Compilation is done before timing.
 
@@ -39,8 +39,8 @@ def libm_cos_2pi(u):
 
 
 @nb.njit(inline="always")
-def libm_cbrt(x):
-    return np.cbrt(x)
+def libm_signed_pow_two_thirds(x):
+    return math.copysign(np.cbrt(x * x), x)
 
 
 def arguments(name: str, n: int, rng: np.random.Generator) -> np.ndarray:
@@ -48,7 +48,7 @@ def arguments(name: str, n: int, rng: np.random.Generator) -> np.ndarray:
         return rng.uniform(-50.0, 50.0, n)
     if name == "tanh":
         return rng.uniform(-5.0, 5.0, n)
-    if name == "cbrt":
+    if name == "signed_pow_two_thirds":
         return 10.0 ** rng.uniform(-10.0, 10.0, n) * rng.choice([-1.0, 1.0], n)
     if name == "log":
         return 10.0 ** rng.uniform(-10.0, 10.0, n)
@@ -58,7 +58,7 @@ def arguments(name: str, n: int, rng: np.random.Generator) -> np.ndarray:
 PAIRS = {
     "exp": (vecmath.exp, nb.njit(inline="always")(lambda x: math.exp(x))),
     "tanh": (vecmath.tanh, nb.njit(inline="always")(lambda x: math.tanh(x))),
-    "cbrt": (vecmath.cbrt, libm_cbrt),
+    "signed_pow_two_thirds": (vecmath.signed_pow_two_thirds, libm_signed_pow_two_thirds),
     "log": (vecmath.log, nb.njit(inline="always")(lambda x: math.log(x))),
     "cos_2pi": (vecmath.cos_2pi, libm_cos_2pi),
 }

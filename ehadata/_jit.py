@@ -1,14 +1,20 @@
 """LLVM loop interleaving for ehadata's compiled functions, and only for them.
 
-Why: the simulator's lane loops (the plant's RK4 step, the SOED sub-steps, the observers) are
-vectorised across runs, and each vector iteration is one long dependency chain (the friction
-``tanh`` inside four RK4 stages, the ``cbrt`` and ``sqrt`` of ten SOED sub-steps). The CPU's
-reorder window holds only two or three such iterations, so the loops are bound by latency,
-not by arithmetic. Interleaving two vector iterations in the same loop body (LLVM's
-``-force-vector-interleave=2``; its cost model picks 1 for these loops) gives the core two
-independent chains to overlap. Measured on the 2-core benchmark machine: the SOED sub-step
-loop 8.0-8.7 to 5.3-6.3 ns per run and sub-step, the RK4 step 47.8 to 43.0 ns per run and
-step, the ch4 closed loop 41.0 to 38.7 ms per 30 s run (medians).
+Why: the simulator's lane loops (the SOED sub-steps, the observers) are vectorised across
+runs, and each vector iteration is one long dependency chain (the ``|x|^(2/3)`` and ``sqrt``
+of ten SOED sub-steps). The CPU's reorder window holds only two or three such iterations, so
+the loops are bound by latency, not by arithmetic. Interleaving two vector iterations in the
+same loop body (LLVM's ``-force-vector-interleave=2``; its cost model picks 1 for these loops)
+gives the core two independent chains to overlap. Measured on the 2-core benchmark machine:
+the SOED sub-step loop 8.0-8.7 to 5.3-6.3 ns per run and sub-step, the ch4 closed loop 41.0
+to 38.7 ms per 30 s run (medians).
+
+The simulator's RK4 lane loop (``ehadata.simulation._rk4_lanes``) is *not* interleaved: LLVM
+ignores a forced count in a loop with a dependence of known distance, and that loop reads and
+writes one flat state array whose rows are a block apart (LLVM's remark: "Ignoring
+user-specified interleave count due to possibly unsafe dependencies"). Forcing it anyway (a
+constant trip count lifts the objection) measured no gain, 43.7 against 45.6 ns per run and
+step; the 47.8 to 43.0 ns once quoted here came from a standalone RK4 loop.
 
 Bits: interleaving reorders independent iterations only. Without ``fastmath`` (ehadata uses
 none) LLVM neither vectorises nor interleaves floating-point reductions, so every run's

@@ -18,8 +18,8 @@ equals the same runs simulated one by one, bit for bit.
 How it is fast: the runs advance in lock-step in blocks of :data:`BLOCK`, every per-run
 quantity stored as a row with one column per run, and each step of the sample (measurement,
 noise, step planning, fault values, RK4, divergence) is a loop over the block's runs that
-LLVM vectorises (AVX2/AVX-512; ``exp``, ``tanh``, ``log``, ``cos`` and ``cbrt`` come from
-:mod:`ehadata.vecmath`, since this numba has no vector math library). Controllers with a lane
+LLVM vectorises (AVX2/AVX-512; ``exp``, ``tanh``, ``log``, ``cos`` and the SOED's ``|x|^(2/3)``
+come from :mod:`ehadata.vecmath`, since this numba has no vector math library). Controllers with a lane
 kernel (the chapter-4 family) are called once per block and sample; the others run by run.
 A sample in which an event (fault onset or end, disturbance switch) falls is integrated for
 that run alone, split at the event. None of this changes a run's arithmetic: the lock-step

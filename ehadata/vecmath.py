@@ -1,4 +1,4 @@
-"""Branch-free exp, tanh, cbrt, log and cos(2 pi u) that LLVM can vectorise.
+"""Branch-free exp, tanh, sgn(x) |x|^(2/3), log and cos(2 pi u) that LLVM can vectorise.
 
 Why: the simulator's inner loops run many independent runs in lock-step ("lanes"), with the
 innermost loop over lanes so that LLVM vectorises it (AVX-512 or AVX2). This numba/llvmlite
@@ -16,22 +16,23 @@ Accuracy, measured against 80-bit ``np.longdouble`` references with the sampling
 near the switch points) at 4 x 10^6 samples per range; 1 ulp is the spacing of doubles at the
 exact result:
 
-==============  =========================================  ================================
-function        domain                                     max error measured
-==============  =========================================  ================================
-``exp(x)``      every double; inf above x = 709.78;        0.90 ulp; subnormal results
-                gradual underflow below x = -708.40 (no    (x < -708.40) 0.75 of their
-                flush), 0 below x = -745.14                spacing
-``tanh(x)``     every double; exactly +-1 for |x| > 19.06  1.31 ulp (just above the switch
-                                                           point |x| = 0.625), 0.88 below it
-``cbrt(x)``     every double (subnormals prescaled)        0.67 ulp
-``log(x)``      x > 0 (subnormals prescaled);              0.92 ulp
-                log(+-0) = -inf, log(x < 0) = nan
-``cos_2pi(u)``  u in [0, 1]; also tested on [-8, 8]       1.5e-16 absolute
-==============  =========================================  ================================
+===========================  =========================================  ==============================
+function                     domain                                     max error measured
+===========================  =========================================  ==============================
+``exp(x)``                   every double; inf above x = 709.78;        0.90 ulp; subnormal results
+                             gradual underflow below x = -708.40 (no    (x < -708.40) 0.75 of their
+                             flush), 0 below x = -745.14                spacing
+``tanh(x)``                  every double; exactly +-1 for |x| > 19.06  1.31 ulp (just above the
+                                                                        switch point |x| = 0.625),
+                                                                        0.88 below it
+``signed_pow_two_thirds(x)`` every double (subnormals prescaled)        1.55 ulp
+``log(x)``                   x > 0 (subnormals prescaled);              0.92 ulp
+                             log(+-0) = -inf, log(x < 0) = nan
+``cos_2pi(u)``               u in [0, 1]; also tested on [-8, 8]       1.5e-16 absolute
+===========================  =========================================  ==============================
 
 Every function returns nan for a nan argument, and is exact where the answer is a small
-number: ``exp(0) = 1``, ``log(1) = 0``, ``cbrt(27) = 3``, ``cos_2pi(0) = 1``,
+number: ``exp(0) = 1``, ``log(1) = 0``, ``cos_2pi(0) = 1``,
 ``cos_2pi(0.5) = -1``.
 
 All functions are ``njit(inline="always", error_model="numpy")``: they are inlined into the
@@ -52,7 +53,7 @@ from numba.core.extending import intrinsic
 
 from ehadata import _jit  # noqa: F401  (interleaves the loops compiled below; see ehadata._jit)
 
-__all__ = ["float_bits", "bits_float", "exp", "tanh", "cbrt", "log", "cos_2pi"]
+__all__ = ["float_bits", "bits_float", "exp", "tanh", "signed_pow_two_thirds", "log", "cos_2pi"]
 
 
 @intrinsic
@@ -115,15 +116,14 @@ _TANH_Q2 = 4.84406305325125486048e3
 # |x| is clamped here: 2/(e^44 + 1) < 2**-54, so 1 - 2/(e^2|x| + 1) is exactly 1 from |x| = 19.06 on
 _TANH_ARG_MAX = 22.0
 
-# cbrt (fdlibm s_cbrt.c): exponent/3 bit hack, a polynomial to 23 bits, one Newton step
-_CBRT_B1 = 715094163  # (1023 - 1023/3 - 0.03306235651) * 2**20
-_CBRT_B2 = 696219795  # (1023 - 1023/3 - 54/3 - 0.03306235651) * 2**20, after the 2**54 prescale
+# signed_pow_two_thirds: |x|^(-1/3) guessed from the bits, refined by the series of (1 - e)^(-1/3)
+_RCBRT_HI = 0x553E_F0FE  # high word 4/3 * 0x3FF0_0000 lowered to the minimax guess: error <= 3.43 %
 _THIRD_MUL = 0x5555_5556  # (n * _THIRD_MUL) >> 32 == n // 3 for 0 <= n < 2**31
-_CBRT_P0 = 1.87595182427177009643
-_CBRT_P1 = -1.88497979543377169875
-_CBRT_P2 = 1.621429720105354466140
-_CBRT_P3 = -0.758397934778766047437
-_CBRT_P4 = 0.145996192886612446982
+_TWO18 = 2.0**18          # (2**54)^(-1/3): undoes the subnormal prescale in |x|^(-1/3)
+_RC1 = 1.0 / 3.0          # (1 - e)^(-1/3) = 1 + e/3 + 2 e^2/9 + 14 e^3/81 + 35 e^4/243 + ...
+_RC2 = 2.0 / 9.0
+_RC3 = 14.0 / 81.0
+_RC4 = 35.0 / 243.0
 
 # log (fdlibm e_log.c): log(1 + f) = f - hfsq + s (hfsq + R(s^2)), s = f/(2 + f), with
 # |R - (2/3 s^2 + 2/5 s^4 + ...)| < 2**-58.45 on sqrt(2)/2 <= 1 + f < sqrt(2)
@@ -215,30 +215,30 @@ def tanh(x):
 
 
 @nb.njit(cache=True, inline="always", error_model="numpy")
-def cbrt(x):
-    """Real cube root for every double, branch-free; max error 0.667 ulp (fdlibm's bound).
+def signed_pow_two_thirds(x):
+    """``sgn(x) |x|^(2/3) = x |x|^(-1/3)`` for every double, branch-free and without a
+    division; max error 1.55 ulp (measured). The SOED's first term (4.11).
 
-    fdlibm ``s_cbrt.c``: a 5-bit guess from the exponent bits divided by 3, a polynomial in
-    ``t^3/x`` to 23 bits, rounded away from zero to 23 bits, one Newton step. Subnormal
-    ``x`` are scaled by 2**54 for the guess only. Exact for exact cubes (``cbrt(27) = 3``);
-    ``cbrt(+-0) = +-0``, ``cbrt(+-inf) = +-inf``, nan gives nan.
+    ``r`` guesses ``|x|^(-1/3)`` from the high word of ``|x|``'s bits (a third of it subtracted
+    from a constant, within 3.43 %; subnormal ``|x|`` are scaled by 2**54 for it, and ``r`` back
+    by 2**18). With ``e = 1 - |x| r^3``, one step ``r (1 - e)^(-1/3)`` by the series to ``e^4``
+    leaves 1.2e-6, and the last step, to ``e^2``, is applied to ``y = x r``. Three
+    multiply-add chains instead of fdlibm's cube root (three divisions), which shortened the
+    SOED sub-step by 20 % (4.8 to 3.9 ns per run and sub-step in a lane loop); the cube root of
+    ``x^2`` it replaces (0.3.0) had 0.84 ulp and underflowed for ``|x| < 1.5e-154``.
+    Odd (``f(-x) = -f(x)`` exactly), ``f(+-0) = +-0``, ``f(+-inf) = +-inf``, nan gives nan.
     """
-    bits = float_bits(x)
-    abs_bits = bits & _ABS_MASK
-    subnormal = abs_bits < _MIN_NORMAL_BITS
-    guess_bits = float_bits(x * _TWO54 if subnormal else x)
-    high = (guess_bits >> 32) & 0x7FFF_FFFF
-    bias = _CBRT_B2 if subnormal else _CBRT_B1
-    t = bits_float((bits & _SIGN_BIT) | ((((high * _THIRD_MUL) >> 32) + bias) << 32))
-    r = (t * t) * (t / x)
-    t = t * ((_CBRT_P0 + r * (_CBRT_P1 + r * _CBRT_P2)) + ((r * r) * r) * (_CBRT_P3 + r * _CBRT_P4))
-    t = bits_float((float_bits(t) + 0x8000_0000) & -0x4000_0000)  # 23 bits, away from zero
-    s = t * t  # exact
-    r = x / s
-    w = t + t
-    r = (r - t) / (w + r)
-    t = t + t * r
-    return x + x if (abs_bits == 0) | (abs_bits >= _INF_BITS) else t
+    a = abs(x)
+    subnormal = float_bits(a) < _MIN_NORMAL_BITS
+    s = a * _TWO54 if subnormal else a
+    r = bits_float((_RCBRT_HI - (((float_bits(s) >> 32) * _THIRD_MUL) >> 32)) << 32)
+    e = 1.0 - (s * r) * (r * r)
+    e2 = e * e
+    r = r * ((1.0 + e * _RC1) + e2 * ((_RC2 + e * _RC3) + e2 * _RC4))
+    e = 1.0 - (s * r) * (r * r)
+    y = x * (r * _TWO18 if subnormal else r)
+    y = y + y * (e * (_RC1 + e * _RC2))
+    return y if (a > 0.0) & (a < _INF) else x
 
 
 @nb.njit(cache=True, inline="always", error_model="numpy")

@@ -25,7 +25,7 @@ VECTOR_DOUBLE = re.compile(r"<\d+ x double>")
 # and masked vector loads (llvm.masked.gather, which LLVM picks in some compile orders): a libm
 # call, or a vector math intrinsic (llvm.tanh.v4f64) that codegen splits back into libm calls
 MATH_CALL = re.compile(r"call [^\n]*?double>? @(?!llvm\.(?:fabs|copysign|masked\.\w+)\.)[\w.]+")
-FUNCTIONS = ("exp", "tanh", "cbrt", "log", "cos_2pi")
+FUNCTIONS = ("exp", "tanh", "signed_pow_two_thirds", "log", "cos_2pi")
 
 
 @functools.cache
@@ -77,13 +77,13 @@ def log_uniform(rng, low_decade: float, high_decade: float, signed: bool = True)
 
 def samples(name: str) -> np.ndarray:
     rng = np.random.default_rng(list(FUNCTIONS).index(name))
-    near = {"exp": (-1.0, 1.0), "tanh": (0.55, 0.7), "cbrt": (-10.0, 10.0), "log": (0.7, 1.42)}
+    near = {"exp": (-1.0, 1.0), "tanh": (0.55, 0.7), "signed_pow_two_thirds": (-10.0, 10.0), "log": (0.7, 1.42)}
     if name == "exp":
         wide = [rng.uniform(-708.39, 709.78, N_SAMPLES), log_uniform(rng, -300, 2.85),
                 rng.uniform(-745.1, -708.4, N_SAMPLES)]  # the last: subnormal results
     elif name == "tanh":
         wide = [log_uniform(rng, -300, 1.4)]
-    elif name == "cbrt":
+    elif name == "signed_pow_two_thirds":
         wide = [log_uniform(rng, -307, 308), log_uniform(rng, -323.3, -307.7)]
     else:
         wide = [log_uniform(rng, -307, 308, signed=False), log_uniform(rng, -323.3, -307.7, signed=False),
@@ -91,8 +91,12 @@ def samples(name: str) -> np.ndarray:
     return np.concatenate(wide + [rng.uniform(*near[name], N_SAMPLES)])
 
 
-REFERENCES = {"exp": np.exp, "tanh": np.tanh, "cbrt": np.cbrt, "log": np.log}
-MAX_ULPS = {"exp": 1.0, "tanh": 1.5, "cbrt": 0.67, "log": 1.0}
+def signed_pow_two_thirds_reference(x):
+    return np.sign(x) * np.cbrt(x * x)  # x * x is far inside the 80-bit range
+
+
+REFERENCES = {"exp": np.exp, "tanh": np.tanh, "signed_pow_two_thirds": signed_pow_two_thirds_reference, "log": np.log}
+MAX_ULPS = {"exp": 1.0, "tanh": 1.5, "signed_pow_two_thirds": 1.6, "log": 1.0}
 
 
 @pytest.mark.parametrize("name", list(REFERENCES))
@@ -119,9 +123,9 @@ EXACT = [
     ("exp", -745.14, 0.0), ("exp", -1000.0, 0.0), ("exp", -math.inf, 0.0),
     ("tanh", 0.0, 0.0), ("tanh", 1e-300, 1e-300), ("tanh", TINY, TINY), ("tanh", 19.1, 1.0),
     ("tanh", -19.1, -1.0), ("tanh", 1e300, 1.0), ("tanh", math.inf, 1.0), ("tanh", -math.inf, -1.0),
-    ("cbrt", 27.0, 3.0), ("cbrt", -27.0, -3.0), ("cbrt", 0.125, 0.5), ("cbrt", 0.0, 0.0),
-    ("cbrt", TINY, 2.0**-358), ("cbrt", 2.0**-1071, 2.0**-357), ("cbrt", math.inf, math.inf),
-    ("cbrt", -math.inf, -math.inf),
+    ("signed_pow_two_thirds", 1.0, 1.0), ("signed_pow_two_thirds", 8.0, 4.0), ("signed_pow_two_thirds", -27.0, -9.0), ("signed_pow_two_thirds", 0.125, 0.25),
+    ("signed_pow_two_thirds", 0.0, 0.0), ("signed_pow_two_thirds", TINY, 2.0**-716), ("signed_pow_two_thirds", math.inf, math.inf),
+    ("signed_pow_two_thirds", -math.inf, -math.inf),
     ("log", 1.0, 0.0), ("log", 0.0, -math.inf), ("log", -0.0, -math.inf), ("log", math.inf, math.inf),
     ("cos_2pi", 0.0, 1.0), ("cos_2pi", 0.5, -1.0), ("cos_2pi", 1.0, 1.0),
 ]
@@ -133,7 +137,7 @@ def test_exact_values(name, x, expected):
     assert y == expected and math.copysign(1.0, y) == math.copysign(1.0, expected)
 
 
-@pytest.mark.parametrize(("name", "x"), [("tanh", -0.0), ("cbrt", -0.0)])
+@pytest.mark.parametrize(("name", "x"), [("tanh", -0.0), ("signed_pow_two_thirds", -0.0)])
 def test_negative_zero_keeps_its_sign(name, x):
     y = elementwise(name)(np.array([x]))[0]
     assert y == 0.0 and math.copysign(1.0, y) == -1.0
@@ -159,10 +163,14 @@ def test_tanh_at_the_switch_point():
     assert ulp_errors(elementwise("tanh")(x), np.tanh(x.astype(LONG))).max() <= MAX_ULPS["tanh"]
 
 
-def test_cbrt_of_exact_cubes_is_exact():
-    k = np.arange(1, 2**17, dtype=np.float64)  # k**3 < 2**51 is exact
-    np.testing.assert_array_equal(elementwise("cbrt")(k**3), k)
-    np.testing.assert_array_equal(elementwise("cbrt")(-(k**3) * 2.0**-600), -k * 2.0**-200)
+def test_signed_pow_two_thirds_is_odd_and_nearly_exact_on_cubes():
+    x = samples("signed_pow_two_thirds")
+    np.testing.assert_array_equal(elementwise("signed_pow_two_thirds")(-x), -elementwise("signed_pow_two_thirds")(x))
+    k = np.arange(1, 2**17, dtype=np.float64)  # k**3 < 2**51 is exact, and so is k**2
+    y = elementwise("signed_pow_two_thirds")(k**3)
+    assert np.mean(y == k * k) > 0.9 and ulp_errors(y, (k * k).astype(LONG)).max() <= MAX_ULPS["signed_pow_two_thirds"]
+    # the subnormal prescale: the same cubes 2**-1050 lower give the same significands
+    np.testing.assert_array_equal(elementwise("signed_pow_two_thirds")(-(k**3) * 2.0**-1050), -y * 2.0**-700)
 
 
 def test_cos_2pi_quarter_turns():
@@ -172,7 +180,7 @@ def test_cos_2pi_quarter_turns():
 
 def test_extremes_are_accurate():
     x = np.array([HUGE, 2.0**-1022, TINY, -HUGE, -(2.0**-1022)])
-    for name in ("cbrt", "tanh"):
+    for name in ("signed_pow_two_thirds", "tanh"):
         assert ulp_errors(elementwise(name)(x), REFERENCES[name](x.astype(LONG))).max() <= MAX_ULPS[name]
     positive = x[x > 0]
     assert ulp_errors(elementwise("log")(positive), np.log(positive.astype(LONG))).max() <= MAX_ULPS["log"]

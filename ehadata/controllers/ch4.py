@@ -210,7 +210,7 @@ def soed_substep(tau, a1, a2, a3, psi1, c0, c1, c2):
 
     Scalars only, as :func:`lie3`."""
     d0 = c0 - psi1
-    w0 = -a1 * math.copysign(vm.cbrt(d0 * d0), d0) + c1            # (4.11), |d|^(2/3) sgn d
+    w0 = -a1 * vm.signed_pow_two_thirds(d0) + c1                   # (4.11), |d|^(2/3) sgn d
     d1 = c1 - w0
     w1 = -a2 * math.copysign(math.sqrt(abs(d1)), d1) + c2          # RES-6: exponent 1/2
     d2 = c2 - w1
