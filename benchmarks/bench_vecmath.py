@@ -2,9 +2,10 @@
 
 For each function, an ``njit(error_model="numpy")`` loop ``out[i] = f(a[i])`` over 10^6
 float64 arguments (in the range the simulator uses) is timed with the vecmath function and
-with the libm one (``math.exp``, ``math.tanh``, ``np.cbrt(x * x)`` with the sign of x, ``math.log``,
-``math.cos(2 pi u)``); the median of ``--repeats`` wall-clock times is printed per element,
-with the ratio libm / vecmath (> 1: vecmath is faster). Compilation is done before timing.
+with the libm one (``math.exp``, ``math.tanh``, ``np.cbrt(x * x)`` with the sign of x,
+``math.log``, ``math.cos(2 pi u)``, ``math.sin(2 pi u)``); the median of ``--repeats``
+wall-clock times is printed per element, with the ratio libm / vecmath (> 1: vecmath is
+faster). Compilation is done before timing.
 
     python benchmarks/bench_vecmath.py [--elements 1000000] [--repeats 5]
 """
@@ -39,6 +40,11 @@ def libm_cos_2pi(u):
 
 
 @nb.njit(inline="always")
+def libm_sin_2pi(u):
+    return math.sin(2.0 * math.pi * u)
+
+
+@nb.njit(inline="always")
 def libm_signed_pow_two_thirds(x):
     return math.copysign(np.cbrt(x * x), x)
 
@@ -61,6 +67,7 @@ PAIRS = {
     "signed_pow_two_thirds": (vecmath.signed_pow_two_thirds, libm_signed_pow_two_thirds),
     "log": (vecmath.log, nb.njit(inline="always")(lambda x: math.log(x))),
     "cos_2pi": (vecmath.cos_2pi, libm_cos_2pi),
+    "sin_2pi": (vecmath.sin_2pi, libm_sin_2pi),
 }
 
 

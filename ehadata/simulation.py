@@ -129,11 +129,13 @@ def _splitmix64(state):
 
 
 @nb.njit(cache=True, inline="always")
-def _normal(state):
-    """A standard normal draw (Box-Muller on two splitmix64 uniforms)."""
+def _normal_pair(state):
+    """Two independent standard normal draws: Box-Muller on two splitmix64 uniforms, both
+    outputs (``rho cos(2 pi u2)``, then ``rho sin(2 pi u2)``)."""
     state, u1 = _splitmix64(state)
     state, u2 = _splitmix64(state)
-    return state, math.sqrt(-2.0 * vm.log(u1)) * vm.cos_2pi(u2)
+    rho = math.sqrt(-2.0 * vm.log(u1))
+    return state, rho * vm.cos_2pi(u2), rho * vm.sin_2pi(u2)
 
 
 @nb.njit(cache=True, inline="always")
@@ -400,21 +402,42 @@ def _measure(ls, y):
             y[c, l] = f[(L_X1 + c) * BLOCK + l]
 
 
+@nb.njit(cache=True, inline="always", error_model="numpy")
+def _noise_lanes(y, rng, sp, three):
+    """:func:`_noise_and_quantise`'s draws; ``three`` (a constant where this is inlined) says
+    whether any run has noise on all three channels and so needs a second pair."""
+    for l in range(y.shape[1]):
+        n0, n1, n2 = sp[0, l] > 0.0, sp[1, l] > 0.0, sp[2, l] > 0.0
+        s1, za, zb = _normal_pair(rng[l])
+        s2, zc, _ = _normal_pair(s1) if three else (s1, 0.0, 0.0)
+        z1 = zb if n0 else za
+        z2 = (zc if n1 else zb) if n0 else (zb if n1 else za)
+        rng[l] = (s2 if n0 and n1 and n2 else s1) if n0 or n1 or n2 else rng[l]
+        y[0, l] = y[0, l] + sp[0, l] * za if n0 else y[0, l]
+        y[1, l] = y[1, l] + sp[1, l] * z1 if n1 else y[1, l]
+        y[2, l] = y[2, l] + sp[2, l] * z2 if n2 else y[2, l]
+
+
 @nb.njit(cache=True, error_model="numpy")
 def _noise_and_quantise(y, rng, sp, noisy):
     """Add each channel's seeded Gaussian noise and quantise, every run of a block at once;
-    ``sp`` is the (field, run) sensor array and a run draws its normals in channel order from
-    its own stream. ``noisy[c]`` says whether any run of the block has noise on channel ``c``;
-    a channel without draws is skipped whole (the per-run rule below would draw nothing)."""
+    ``sp`` is the (field, run) sensor array. Per sample, a run with noise on k channels draws
+    ceil(k/2) Box-Muller pairs from its own stream, and its noisy channels take the pairs'
+    outputs in channel order (cos, sin, then the next pair's cos; an unused sin is dropped):
+    the realistic preset's two noisy channels cost one logarithm and one square root, not two
+    (since 0.4.0; before, every noisy channel drew a pair and used its cos). ``noisy[c]`` says
+    whether any run of the block has noise on channel ``c``."""
     nl = y.shape[1]
-    for c in range(3):
-        if not noisy[c]:
-            continue
+    if noisy[0] and noisy[1] and noisy[2]:
+        three = False
         for l in range(nl):
-            sigma = sp[c, l]
-            state, z = _normal(rng[l])
-            rng[l] = state if sigma > 0.0 else rng[l]
-            y[c, l] = y[c, l] + sigma * z if sigma > 0.0 else y[c, l]
+            three = three or (sp[0, l] > 0.0 and sp[1, l] > 0.0 and sp[2, l] > 0.0)
+        if three:
+            _noise_lanes(y, rng, sp, True)
+        else:
+            _noise_lanes(y, rng, sp, False)
+    elif noisy[0] or noisy[1] or noisy[2]:
+        _noise_lanes(y, rng, sp, False)
     for c in range(3):
         for l in range(nl):
             qz = sp[3 + c, l]

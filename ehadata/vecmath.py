@@ -1,4 +1,4 @@
-"""Branch-free exp, tanh, sgn(x) |x|^(2/3), log and cos(2 pi u) that LLVM can vectorise.
+"""Branch-free exp, tanh, sgn(x) |x|^(2/3), log, cos(2 pi u) and sin(2 pi u) that LLVM can vectorise.
 
 Why: the simulator's inner loops run many independent runs in lock-step ("lanes"), with the
 innermost loop over lanes so that LLVM vectorises it (AVX-512 or AVX2). This numba/llvmlite
@@ -28,12 +28,13 @@ function                     domain                                     max erro
 ``signed_pow_two_thirds(x)`` every double (subnormals prescaled)        1.55 ulp
 ``log(x)``                   x > 0 (subnormals prescaled);              0.92 ulp
                              log(+-0) = -inf, log(x < 0) = nan
-``cos_2pi(u)``               u in [0, 1]; also tested on [-8, 8]       1.5e-16 absolute
+``cos_2pi(u)``,              u in [0, 1]; also tested on [-8, 8]       1.5e-16 absolute
+``sin_2pi(u)``
 ===========================  =========================================  ==============================
 
 Every function returns nan for a nan argument, and is exact where the answer is a small
 number: ``exp(0) = 1``, ``log(1) = 0``, ``cos_2pi(0) = 1``,
-``cos_2pi(0.5) = -1``.
+``cos_2pi(0.5) = -1``, ``sin_2pi(0.25) = 1``, ``sin_2pi(0.75) = -1``.
 
 All functions are ``njit(inline="always", error_model="numpy")``: they are inlined into the
 caller's numba IR, and the caller must also use ``error_model="numpy"`` for its loop to
@@ -53,7 +54,7 @@ from numba.core.extending import intrinsic
 
 from ehadata import _jit  # noqa: F401  (interleaves the loops compiled below; see ehadata._jit)
 
-__all__ = ["float_bits", "bits_float", "exp", "tanh", "signed_pow_two_thirds", "log", "cos_2pi"]
+__all__ = ["float_bits", "bits_float", "exp", "tanh", "signed_pow_two_thirds", "log", "cos_2pi", "sin_2pi"]
 
 
 @intrinsic
@@ -275,23 +276,40 @@ def log(x):
 
 
 @nb.njit(cache=True, inline="always", error_model="numpy")
-def cos_2pi(u):
-    """cos(2 pi u), branch-free, for u in [0, 1] (Box-Muller); max absolute error 1.5e-16.
-
-    ``4u = q + r`` with ``q = round(4u)`` quarter turns and ``|r| <= 1/2`` (both exact), then
-    ``cos(q pi/2 + r pi/2)`` is ``+-cos(pi r/2)`` or ``+-sin(pi r/2)`` by ``q mod 4``, with
-    Taylor series in ``r`` (the powers of pi/2 are in the coefficients, so no rounded angle is
-    formed). Exact for ``u = 0, 1/2, 1``. The reduction is exact for any ``|u| < 2**49``, so the
-    accuracy holds there too (tested on [-8, 8]).
-    """
+def _quarter_turns(u):
+    """``4u = q + r`` with ``q = round(4u)`` quarter turns and ``|r| <= 1/2`` (both exact for
+    ``|u| < 2**49``); returns the bits holding ``q`` (its low two bits are ``q mod 4``) and
+    ``cos(pi r/2)``, ``sin(pi r/2)`` by Taylor series in ``r`` (the powers of pi/2 are in the
+    coefficients, so no rounded angle is formed)."""
     v = 4.0 * u
     shifted = v + _ROUND_MAGIC
-    q = float_bits(shifted)  # the low two bits are round(4u) mod 4
+    q = float_bits(shifted)
     r = v - (shifted - _ROUND_MAGIC)
     r2 = r * r
     cos_r = _C0 + r2 * (_C2 + r2 * (_C4 + r2 * (_C6 + r2 * (_C8 + r2 * (_C10 + r2 * (
         _C12 + r2 * (_C14 + r2 * _C16)))))))
     sin_r = r * _S1 + r * (_S1_LO + r2 * (_S3 + r2 * (_S5 + r2 * (_S7 + r2 * (_S9 + r2 * (
         _S11 + r2 * (_S13 + r2 * (_S15 + r2 * _S17))))))))
+    return q, cos_r, sin_r
+
+
+@nb.njit(cache=True, inline="always", error_model="numpy")
+def cos_2pi(u):
+    """cos(2 pi u), branch-free, for u in [0, 1] (Box-Muller); max absolute error 1.5e-16.
+
+    ``cos(q pi/2 + r pi/2)`` is ``+-cos(pi r/2)`` or ``+-sin(pi r/2)`` by ``q mod 4``
+    (:func:`_quarter_turns`). Exact for ``u = 0, 1/2, 1``. The reduction is exact for any
+    ``|u| < 2**49``, so the accuracy holds there too (tested on [-8, 8]).
+    """
+    q, cos_r, sin_r = _quarter_turns(u)
     value = sin_r if (q & 1) != 0 else cos_r
     return -value if ((q + 1) & 2) != 0 else value
+
+
+@nb.njit(cache=True, inline="always", error_model="numpy")
+def sin_2pi(u):
+    """sin(2 pi u), as :func:`cos_2pi` (the same reduction and series, so a caller of both
+    computes them once); exact for ``u = 0, 1/4, 3/4, 1`` and zero, of either sign, at 1/2."""
+    q, cos_r, sin_r = _quarter_turns(u)
+    value = cos_r if (q & 1) != 0 else sin_r
+    return -value if (q & 2) != 0 else value

@@ -46,6 +46,27 @@ def test_seed_changes_the_noise_and_only_the_noise():
     assert np.array_equal(a["reference_position_m"], b["reference_position_m"])
 
 
+@pytest.mark.parametrize("position_noise_m", [0.0, 2e-6])
+def test_sensor_noise_has_its_sigma_and_independent_channels(position_noise_m):
+    """Box-Muller pairs (cos to the first noisy channel, sin to the second, a second pair's
+    cos to a third): each channel's noise has its sigma, and the channels are uncorrelated."""
+    sensors = {"preset": "ideal", "position_noise_m": position_noise_m, "velocity_noise_m_s": 0.5e-3,
+               "pressure_noise_pa": 1e3}
+    scs = [_scenario(duration_s=0.5, seed=i, sensors=sensors) for i in range(8)]
+    res = simulate(scs)
+    noise = [np.ravel(res[f"measured_{q}"] - res[q]) for q in ("position_m", "velocity_m_s", "load_pressure_pa")]
+    n = noise[0].size
+    assert n > 10_000
+    for z, sigma in zip(noise, (position_noise_m, 0.5e-3, 1e3)):
+        if sigma == 0.0:
+            assert not z.any()
+        else:
+            assert abs(z.std() / sigma - 1.0) < 4.0 / np.sqrt(2 * n) and abs(z.mean()) < 4.0 * sigma / np.sqrt(n)
+    pairs = [(1, 2)] + ([(0, 1), (0, 2)] if position_noise_m else [])
+    for a, b in pairs:
+        assert abs(np.corrcoef(noise[a], noise[b])[0, 1]) < 4.0 / np.sqrt(n)
+
+
 def test_batch_equals_runs_one_by_one():
     scs = _mixed_batch()
     batch = simulate(scs)

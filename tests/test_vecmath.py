@@ -2,7 +2,7 @@
 
 References are the same functions in 80-bit ``np.longdouble`` (64-bit significand, so their
 own error is about 2**-11 ulp of a double); errors are in ulps of the exact result (the
-spacing of doubles at it, 2**-1074 for subnormal results), or absolute for ``cos_2pi``.
+spacing of doubles at it, 2**-1074 for subnormal results), or absolute for ``cos_2pi`` and ``sin_2pi``.
 """
 
 from __future__ import annotations
@@ -25,7 +25,7 @@ VECTOR_DOUBLE = re.compile(r"<\d+ x double>")
 # and masked vector loads (llvm.masked.gather, which LLVM picks in some compile orders): a libm
 # call, or a vector math intrinsic (llvm.tanh.v4f64) that codegen splits back into libm calls
 MATH_CALL = re.compile(r"call [^\n]*?double>? @(?!llvm\.(?:fabs|copysign|masked\.\w+)\.)[\w.]+")
-FUNCTIONS = ("exp", "tanh", "signed_pow_two_thirds", "log", "cos_2pi")
+FUNCTIONS = ("exp", "tanh", "signed_pow_two_thirds", "log", "cos_2pi", "sin_2pi")
 
 
 @functools.cache
@@ -107,11 +107,12 @@ def test_max_ulp_error(name):
     assert errors[worst] <= MAX_ULPS[name], f"{name}({x[worst]!r}): {errors[worst]:.3f} ulp"
 
 
-def test_cos_2pi_absolute_error():
+@pytest.mark.parametrize(("name", "reference"), [("cos_2pi", np.cos), ("sin_2pi", np.sin)])
+def test_turn_functions_absolute_error(name, reference):
     rng = np.random.default_rng(7)
     u = np.concatenate([rng.uniform(0.0, 1.0, N_SAMPLES), np.linspace(0.0, 1.0, 4097),
                         rng.uniform(-8.0, 8.0, N_SAMPLES)])
-    errors = np.abs(elementwise("cos_2pi")(u).astype(LONG) - np.cos(2 * PI_LONG * u.astype(LONG)))
+    errors = np.abs(elementwise(name)(u).astype(LONG) - reference(2 * PI_LONG * u.astype(LONG)))
     assert float(errors.max()) <= 2e-16
 
 
@@ -128,6 +129,7 @@ EXACT = [
     ("signed_pow_two_thirds", -math.inf, -math.inf),
     ("log", 1.0, 0.0), ("log", 0.0, -math.inf), ("log", -0.0, -math.inf), ("log", math.inf, math.inf),
     ("cos_2pi", 0.0, 1.0), ("cos_2pi", 0.5, -1.0), ("cos_2pi", 1.0, 1.0),
+    ("sin_2pi", 0.0, 0.0), ("sin_2pi", 0.25, 1.0), ("sin_2pi", 0.75, -1.0), ("sin_2pi", 1.0, 0.0),
 ]
 
 
@@ -173,9 +175,9 @@ def test_signed_pow_two_thirds_is_odd_and_nearly_exact_on_cubes():
     np.testing.assert_array_equal(elementwise("signed_pow_two_thirds")(-(k**3) * 2.0**-1050), -y * 2.0**-700)
 
 
-def test_cos_2pi_quarter_turns():
-    y = elementwise("cos_2pi")(np.array([0.25, 0.75]))
-    assert np.all(np.abs(y) <= 2e-16)
+def test_turn_functions_at_quarter_turns():
+    assert np.all(np.abs(elementwise("cos_2pi")(np.array([0.25, 0.75]))) <= 2e-16)
+    assert np.abs(elementwise("sin_2pi")(np.array([0.5]))[0]) == 0.0
 
 
 def test_extremes_are_accurate():
@@ -190,7 +192,7 @@ def test_extremes_are_accurate():
 
 @pytest.mark.parametrize("name", FUNCTIONS)
 def test_scalar_call_matches_lane_loop_bitwise(name):
-    x = np.random.default_rng(11).uniform(0.0, 1.0, 257) if name == "cos_2pi" else samples(name)[::1000]
+    x = np.random.default_rng(11).uniform(0.0, 1.0, 257) if name.endswith("_2pi") else samples(name)[::1000]
     lane = elementwise(name)(x)
     one = np.array([scalar(name)(v) for v in x])
     np.testing.assert_array_equal(lane.view(np.int64), one.view(np.int64))
