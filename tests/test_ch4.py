@@ -60,7 +60,9 @@ def test_closed_loop_proposed_against_radau():
     Two errors are stated. The closed-loop state error is dominated by the discontinuous SOED
     amplifying integrator round-off into command differences (~1e-3 V); the plant's own
     error along the reference loop's command sequence is what the fixed-step RK4 costs.
-    Measured: closed loop 5.2 um / 4.0 kPa; plant along the same commands 0.12 um / 0.64 kPa.
+    Measured (0.4.0): closed loop 2.8 um / 0.64 kPa; plant along the same commands 0.073 um /
+    0.63 kPa (0.3.0: 5.2 um / 4.0 kPa and 0.12 um / 0.64 kPa; the closed-loop figure moves with the
+    last bits, which the ideal-sensor loop amplifies).
     """
     sc = scenario_from_dict({"duration_s": 2.0, "controller": "ch4-proposed", "disturbance": "light",
                              "reference": "ch4",
