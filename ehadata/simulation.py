@@ -419,24 +419,19 @@ def _noise_lanes(y, rng, sp, three):
 
 
 @nb.njit(cache=True, error_model="numpy")
-def _noise_and_quantise(y, rng, sp, noisy):
+def _noise_and_quantise(y, rng, sp, draws, three):
     """Add each channel's seeded Gaussian noise and quantise, every run of a block at once;
     ``sp`` is the (field, run) sensor array. Per sample, a run with noise on k channels draws
     ceil(k/2) Box-Muller pairs from its own stream, and its noisy channels take the pairs'
     outputs in channel order (cos, sin, then the next pair's cos; an unused sin is dropped):
     the realistic preset's two noisy channels cost one logarithm and one square root, not two
-    (since 0.4.0; before, every noisy channel drew a pair and used its cos). ``noisy[c]`` says
-    whether any run of the block has noise on channel ``c``."""
+    (since 0.4.0; before, every noisy channel drew a pair and used its cos). ``draws`` says
+    whether any run of the block has noise on a channel, ``three`` whether one has it on all
+    three (both fixed for the block)."""
     nl = y.shape[1]
-    if noisy[0] and noisy[1] and noisy[2]:
-        three = False
-        for l in range(nl):
-            three = three or (sp[0, l] > 0.0 and sp[1, l] > 0.0 and sp[2, l] > 0.0)
-        if three:
-            _noise_lanes(y, rng, sp, True)
-        else:
-            _noise_lanes(y, rng, sp, False)
-    elif noisy[0] or noisy[1] or noisy[2]:
+    if three:
+        _noise_lanes(y, rng, sp, True)
+    elif draws:
         _noise_lanes(y, rng, sp, False)
     for c in range(3):
         for l in range(nl):
@@ -540,7 +535,8 @@ def _simulate_batch(kernel, lane_kernel, use_lanes, pp_all, dp_all, ft_all, nf_a
         last_rec = np.full(nl, -1, dtype=np.int64)
         j0 = 0                           # the first buffered record
         has_sensor = np.zeros(nl, dtype=np.bool_)
-        noisy_channel = np.zeros(3, dtype=np.bool_)   # any run of the block with noise on the channel
+        draws = False                    # any run of the block with noise on a channel
+        three = False                    # any run with noise on all three channels
         rot = np.empty((8, nl))          # half-step rotations of the forcing, regular and leakage step
         u_prev = np.zeros(nl)
         shared_ref = True
@@ -558,8 +554,8 @@ def _simulate_batch(kernel, lane_kernel, use_lanes, pp_all, dp_all, ft_all, nf_a
             div_reason[r] = 0
             for c in range(6):
                 noisy = noisy or sp[c, l] > 0.0
-            for c in range(3):
-                noisy_channel[c] = noisy_channel[c] or sp[c, l] > 0.0
+            draws = draws or sp[0, l] > 0.0 or sp[1, l] > 0.0 or sp[2, l] > 0.0
+            three = three or (sp[0, l] > 0.0 and sp[1, l] > 0.0 and sp[2, l] > 0.0)
             for i in range(nf_all[r]):
                 if ft_all[r, i, FT_KIND] == KIND_SENSOR:
                     has_sensor[l] = True
@@ -595,7 +591,7 @@ def _simulate_batch(kernel, lane_kernel, use_lanes, pp_all, dp_all, ft_all, nf_a
                             if ft_all[r, i, FT_KIND] == KIND_SENSOR:
                                 y_l[int(ft_all[r, i, FT_P0]), l] += sf[l, i]
             if noisy:
-                _noise_and_quantise(y_l, rng, sp, noisy_channel)
+                _noise_and_quantise(y_l, rng, sp, draws, three)
             # -- 2. control
             if shared_ref:
                 reference_derivatives(t, rp_all[b0], ref[0])
