@@ -106,12 +106,21 @@ def plant_rhs(x1, x2, x3, u, pv, dv, ct, nu, zeta, dist_on, f_ext, q_li):
     ``f_ext`` [N], ``q_li`` [m^3/s] are the time-varying load and flow disturbance at the
     evaluation time (:func:`forcing`). Returns ``(x1', x2', x3')``.
     """
+    return plant_rhs_given_tanh(x1, x2, x3, u, pv, dv, ct, nu, zeta, dist_on, f_ext, q_li,
+                                vm.tanh(x2 * dv[DP_INVVS]))
+
+
+@nb.njit(cache=True, inline="always", error_model="numpy")
+def plant_rhs_given_tanh(x1, x2, x3, u, pv, dv, ct, nu, zeta, dist_on, f_ext, q_li, tanh_v):
+    """:func:`plant_rhs` with the friction's ``tanh(x2 / v_s)`` (Remark 3.2, SPEC §8) given:
+    the simulator's lane loops evaluate it in a loop of its own (see
+    :func:`ehadata.simulation._rk4_lanes`)."""
     dx2 = -pv[PP_BM] * x2 + pv[PP_WA] * x3
     dx3 = -pv[PP_PC] * x3 - pv[PP_PB] * x2
     if dist_on:
         force = dv[DP_KV] * x2 + f_ext
         if dv[DP_FC] != 0.0:
-            force += dv[DP_FC] * vm.tanh(x2 * dv[DP_INVVS])
+            force += dv[DP_FC] * tanh_v
         dx2 -= force * pv[PP_INVM]
         dx3 += pv[PP_K4] * q_li
     uf = nu * u + zeta

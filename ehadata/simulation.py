@@ -46,9 +46,9 @@ from ehadata.errors import ConfigError
 from ehadata.faults import (FT_END, FT_KIND, FT_ONSET, FT_P0, FT_STEADY, KIND_LEAKAGE, KIND_LOE,
                             KIND_SENSOR, ACTIVE_FRACTION, SENSOR_CHANNELS, TRUTH_CHANNELS,
                             fault_table)
-from ehadata.plant import (DP_F0, DP_FA, DP_FW, DP_LEAK, DP_LEAK_START, DP_QA, DP_QW, PP_PS, actuator_faults,
-                           disturbance_column, fault_row, forcing, plant_column, plant_rhs, rk4_core, rk4_step,
-                           segment_switches)
+from ehadata.plant import (DP_F0, DP_FA, DP_FW, DP_INVVS, DP_LEAK, DP_LEAK_START, DP_QA, DP_QW, PP_PS,
+                           actuator_faults, disturbance_column, fault_row, forcing, plant_column, plant_rhs,
+                           plant_rhs_given_tanh, rk4_step, segment_switches)
 from ehadata.references import reference_derivatives
 from ehadata.result import STATUS_DIVERGED, STATUS_OK, SignalSpec, SimulationResult
 
@@ -265,10 +265,13 @@ BLOCK = 32
 #: Rows of the plant's packed per-run state in the lock-step loop: the states, the held command,
 #: the forcing sinusoids and their half-step rotations, the sample's step count and length,
 #: whether an event splits the sample, the current step's start, length, midpoint and whether
-#: it is taken, and the fault values C_t, nu, zeta at the step's start, midpoint and end.
+#: it is taken, the fault values C_t, nu, zeta at the step's start, midpoint and end, and the
+#: RK4 stages' scratch: the stage point (3 rows), the weighted sum of the slopes (3), the forcing
+#: at the midpoint (2) and the friction's tanh at the stage point.
 (L_X1, L_X2, L_X3, L_U, L_SWL, L_CWL, L_SWQ, L_CWQ, L_RSL, L_RCL, L_RSQ, L_RCQ, L_N, L_HK, L_SPLIT,
  L_TC, L_H, L_TM, L_GO, L_F) = range(20)
-N_LANE = L_F + 9
+L_XS, L_ACC, L_FEM, L_TANH = L_F + 9, L_F + 12, L_F + 15, L_F + 17
+N_LANE = L_TANH + 1
 
 
 @nb.njit(cache=True, error_model="numpy")
@@ -316,35 +319,87 @@ def _fault_values(ls, fts):
 
 
 @nb.njit(cache=True, inline="always", error_model="numpy")
-def _rk4_lane_loop(f, pp, dp, leaky):
-    """The lane loop of :func:`_rk4_lanes` on the flat lane state ``f``; ``leaky`` is a
-    constant where it is inlined, and False drops the orifice flow from the loop."""
+def _friction_lanes(f, dp, stage):
+    """The friction's ``tanh(x2 / v_s)`` at RK4 stage ``stage``'s point for every run (row
+    ``L_TANH``); ``stage`` is a constant where this is inlined."""
+    nl = dp.shape[1]
+    for l in range(nl):
+        x2 = f[L_X2 * BLOCK + l] if stage == 0 else f[(L_XS + 1) * BLOCK + l]
+        f[L_TANH * BLOCK + l] = vm.tanh(x2 * dp[DP_INVVS, l])
+
+
+@nb.njit(cache=True, inline="always", error_model="numpy")
+def _rk4_stage_lanes(f, pp, dp, stage, leaky):
+    """Stage ``stage`` (0-3) of :func:`rk4_core` for every run of the block: the right-hand
+    side at the stage's point (rows ``L_XS``), added to the weighted sum (rows ``L_ACC``), and
+    the next stage's point; stage 3 writes the step's end state and the forcing sinusoids.
+    ``stage`` and ``leaky`` are constants where this is inlined; ``leaky`` False drops the
+    orifice flow (3.8). The same operations in the same order as :func:`rk4_core`."""
     nl = pp.shape[1]
     for l in range(nl):
-        sw_l, cw_l, sw_q, cw_q = f[L_SWL * BLOCK + l], f[L_CWL * BLOCK + l], f[L_SWQ * BLOCK + l], f[L_CWQ * BLOCK + l]
-        rs_l, rc_l, rs_q, rc_q = f[L_RSL * BLOCK + l], f[L_RCL * BLOCK + l], f[L_RSQ * BLOCK + l], f[L_RCQ * BLOCK + l]
-        sm_l, cm_l, s1_l, c1_l = _rotate(sw_l, cw_l, rs_l, rc_l)
-        sm_q, cm_q, s1_q, c1_q = _rotate(sw_q, cw_q, rs_q, rc_q)
         pv = plant_column(pp, l)
         dv = disturbance_column(dp, l)
         f0, fa, qa = dv[DP_F0], dv[DP_FA], dv[DP_QA]
         dist_on, leak = segment_switches(f[L_TM * BLOCK + l], dv)
-        c0 = f[L_F * BLOCK + l] + leak if leaky else 0.0
-        cm = f[(L_F + 3) * BLOCK + l] + leak if leaky else 0.0
-        c1 = f[(L_F + 6) * BLOCK + l] + leak if leaky else 0.0
-        n1, n2, n3 = rk4_core(f[L_H * BLOCK + l], f[L_X1 * BLOCK + l], f[L_X2 * BLOCK + l], f[L_X3 * BLOCK + l],
-                              f[L_U * BLOCK + l], pv, dv, dist_on, c0, f[(L_F + 1) * BLOCK + l],
-                              f[(L_F + 2) * BLOCK + l], cm, f[(L_F + 4) * BLOCK + l], f[(L_F + 5) * BLOCK + l],
-                              c1, f[(L_F + 7) * BLOCK + l], f[(L_F + 8) * BLOCK + l],
-                              f0 + fa * sw_l, qa * sw_q, f0 + fa * sm_l, qa * sm_q, f0 + fa * s1_l, qa * s1_q)
-        go = f[L_GO * BLOCK + l] != 0.0
-        f[L_X1 * BLOCK + l] = n1 if go else f[L_X1 * BLOCK + l]
-        f[L_X2 * BLOCK + l] = n2 if go else f[L_X2 * BLOCK + l]
-        f[L_X3 * BLOCK + l] = n3 if go else f[L_X3 * BLOCK + l]
-        f[L_SWL * BLOCK + l] = s1_l if go else sw_l
-        f[L_CWL * BLOCK + l] = c1_l if go else cw_l
-        f[L_SWQ * BLOCK + l] = s1_q if go else sw_q
-        f[L_CWQ * BLOCK + l] = c1_q if go else cw_q
+        h = f[L_H * BLOCK + l]
+        u = f[L_U * BLOCK + l]
+        x1, x2, x3 = f[L_X1 * BLOCK + l], f[L_X2 * BLOCK + l], f[L_X3 * BLOCK + l]
+        th = f[L_TANH * BLOCK + l]
+        if stage == 0:
+            c = f[L_F * BLOCK + l] + leak if leaky else 0.0
+            a1, a2, a3 = plant_rhs_given_tanh(x1, x2, x3, u, pv, dv, c, f[(L_F + 1) * BLOCK + l],
+                                              f[(L_F + 2) * BLOCK + l], dist_on, f0 + fa * f[L_SWL * BLOCK + l],
+                                              qa * f[L_SWQ * BLOCK + l], th)
+            f[L_ACC * BLOCK + l], f[(L_ACC + 1) * BLOCK + l], f[(L_ACC + 2) * BLOCK + l] = a1, a2, a3
+            f[L_XS * BLOCK + l] = x1 + 0.5 * h * a1
+            f[(L_XS + 1) * BLOCK + l] = x2 + 0.5 * h * a2
+            f[(L_XS + 2) * BLOCK + l] = x3 + 0.5 * h * a3
+            sm_l = _rotate(f[L_SWL * BLOCK + l], f[L_CWL * BLOCK + l], f[L_RSL * BLOCK + l], f[L_RCL * BLOCK + l])[0]
+            sm_q = _rotate(f[L_SWQ * BLOCK + l], f[L_CWQ * BLOCK + l], f[L_RSQ * BLOCK + l], f[L_RCQ * BLOCK + l])[0]
+            f[L_FEM * BLOCK + l] = f0 + fa * sm_l
+            f[(L_FEM + 1) * BLOCK + l] = qa * sm_q
+        elif stage == 1 or stage == 2:
+            c = f[(L_F + 3) * BLOCK + l] + leak if leaky else 0.0
+            b1, b2, b3 = plant_rhs_given_tanh(f[L_XS * BLOCK + l], f[(L_XS + 1) * BLOCK + l],
+                                              f[(L_XS + 2) * BLOCK + l], u, pv, dv, c, f[(L_F + 4) * BLOCK + l],
+                                              f[(L_F + 5) * BLOCK + l], dist_on, f[L_FEM * BLOCK + l],
+                                              f[(L_FEM + 1) * BLOCK + l], th)
+            f[L_ACC * BLOCK + l] = f[L_ACC * BLOCK + l] + 2.0 * b1
+            f[(L_ACC + 1) * BLOCK + l] = f[(L_ACC + 1) * BLOCK + l] + 2.0 * b2
+            f[(L_ACC + 2) * BLOCK + l] = f[(L_ACC + 2) * BLOCK + l] + 2.0 * b3
+            f[L_XS * BLOCK + l] = x1 + 0.5 * h * b1 if stage == 1 else x1 + h * b1
+            f[(L_XS + 1) * BLOCK + l] = x2 + 0.5 * h * b2 if stage == 1 else x2 + h * b2
+            f[(L_XS + 2) * BLOCK + l] = x3 + 0.5 * h * b3 if stage == 1 else x3 + h * b3
+        else:
+            sw_l, cw_l, sw_q, cw_q = f[L_SWL * BLOCK + l], f[L_CWL * BLOCK + l], f[L_SWQ * BLOCK + l], f[L_CWQ * BLOCK + l]
+            _, _, s1_l, c1_l = _rotate(sw_l, cw_l, f[L_RSL * BLOCK + l], f[L_RCL * BLOCK + l])
+            _, _, s1_q, c1_q = _rotate(sw_q, cw_q, f[L_RSQ * BLOCK + l], f[L_RCQ * BLOCK + l])
+            c = f[(L_F + 6) * BLOCK + l] + leak if leaky else 0.0
+            d1, d2, d3 = plant_rhs_given_tanh(f[L_XS * BLOCK + l], f[(L_XS + 1) * BLOCK + l],
+                                              f[(L_XS + 2) * BLOCK + l], u, pv, dv, c, f[(L_F + 7) * BLOCK + l],
+                                              f[(L_F + 8) * BLOCK + l], dist_on, f0 + fa * s1_l, qa * s1_q, th)
+            h6 = h / 6.0
+            go = f[L_GO * BLOCK + l] != 0.0
+            f[L_X1 * BLOCK + l] = x1 + h6 * (f[L_ACC * BLOCK + l] + d1) if go else x1
+            f[L_X2 * BLOCK + l] = x2 + h6 * (f[(L_ACC + 1) * BLOCK + l] + d2) if go else x2
+            f[L_X3 * BLOCK + l] = x3 + h6 * (f[(L_ACC + 2) * BLOCK + l] + d3) if go else x3
+            f[L_SWL * BLOCK + l] = s1_l if go else sw_l
+            f[L_CWL * BLOCK + l] = c1_l if go else cw_l
+            f[L_SWQ * BLOCK + l] = s1_q if go else sw_q
+            f[L_CWQ * BLOCK + l] = c1_q if go else cw_q
+
+
+@nb.njit(cache=True, inline="always", error_model="numpy")
+def _rk4_stages(f, pp, dp, leaky):
+    """The four stages of :func:`_rk4_lanes`, each preceded by its friction loop."""
+    _friction_lanes(f, dp, 0)
+    _rk4_stage_lanes(f, pp, dp, 0, leaky)
+    _friction_lanes(f, dp, 1)
+    _rk4_stage_lanes(f, pp, dp, 1, leaky)
+    _friction_lanes(f, dp, 2)
+    _rk4_stage_lanes(f, pp, dp, 2, leaky)
+    _friction_lanes(f, dp, 3)
+    _rk4_stage_lanes(f, pp, dp, 3, leaky)
 
 
 @nb.njit(cache=True, error_model="numpy")
@@ -352,9 +407,16 @@ def _rk4_lanes(ls, pp, dp):
     """One RK4 plant step of every run of the block that takes it (:func:`rk4_core`), the
     forcing sinusoids advanced to the step's midpoint and end by exact rotation (SPEC §2.2).
 
-    A block without a leakage in any run takes a copy of the loop without the orifice flow
-    (3.8): LLVM does not unswitch the loop on ``leaky`` by itself, and the vector loop then
-    computes the flow's two square roots and division in every stage and discards them
+    The step is split into loops over the block's runs, one per stage and, before each, one for
+    the friction's ``tanh`` (since 0.5.0; the same arithmetic, so the same bits). Each vector
+    iteration of one loop over a whole step was one dependency chain of ~450 cycles (the
+    ``tanh`` of four stages, one after the other) in a body of ~1000 instructions, so the core
+    could not overlap two iterations; the short loops' iterations overlap. Measured in a lane
+    loop: 39.8-41.3 to 30.0-30.9 ns per run and step (one loop per stage alone: 32.6-34.2).
+
+    A block without a leakage in any run takes a copy of the stages without the orifice flow
+    (3.8): LLVM does not unswitch the loops on ``leaky`` by itself, and the vector loops then
+    compute the flow's two square roots and division in every stage and discard them
     (measured: 44.3 to 41.0 ns per run and step for healthy runs). Both copies do the same
     arithmetic on every run whose leakage is zero (the flow is skipped there either way).
     """
@@ -365,9 +427,9 @@ def _rk4_lanes(ls, pp, dp):
         leaky = leaky or dp[DP_LEAK, l] != 0.0 or f[L_F * BLOCK + l] != 0.0 or f[(L_F + 3) * BLOCK + l] != 0.0 \
             or f[(L_F + 6) * BLOCK + l] != 0.0
     if leaky:
-        _rk4_lane_loop(f, pp, dp, True)
+        _rk4_stages(f, pp, dp, True)
     else:
-        _rk4_lane_loop(f, pp, dp, False)
+        _rk4_stages(f, pp, dp, False)
 
 
 _T = nb.types
