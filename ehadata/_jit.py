@@ -9,12 +9,14 @@ gives the core two independent chains to overlap. Measured on the 2-core benchma
 the SOED sub-step loop 8.0-8.7 to 5.3-6.3 ns per run and sub-step, the ch4 closed loop 41.0
 to 38.7 ms per 30 s run (medians).
 
-The simulator's RK4 lane loop (``ehadata.simulation._rk4_lanes``) is *not* interleaved: LLVM
-ignores a forced count in a loop with a dependence of known distance, and that loop reads and
-writes one flat state array whose rows are a block apart (LLVM's remark: "Ignoring
-user-specified interleave count due to possibly unsafe dependencies"). Forcing it anyway (a
+The simulator's RK4 lane loops (``ehadata.simulation._rk4_lanes``) and the chapter-4 kernels'
+workspace loops (``ehadata.controllers.ch4.front_end``) are *not* interleaved: LLVM ignores a
+forced count in a loop with a dependence of known distance, and those loops read and write one
+array whose rows are a constant distance apart (LLVM's remark: "Ignoring user-specified
+interleave count due to possibly unsafe dependencies"). Forcing it on the RK4 loop anyway (a
 constant trip count lifts the objection) measured no gain, 43.7 against 45.6 ns per run and
-step; the 47.8 to 43.0 ns once quoted here came from a standalone RK4 loop.
+step. The SOED sub-steps therefore stay on the kernel's own arrays, where they are interleaved
+(on a workspace: 4.5 to 6.3 ns per run and sub-step).
 
 Bits: interleaving reorders independent iterations only. Without ``fastmath`` (ehadata uses
 none) LLVM neither vectorises nor interleaves floating-point reductions, so every run's

@@ -408,7 +408,8 @@ def _rk4_lanes(ls, pp, dp):
     forcing sinusoids advanced to the step's midpoint and end by exact rotation (SPEC §2.2).
 
     The step is split into loops over the block's runs, one per stage and, before each, one for
-    the friction's ``tanh`` (since 0.5.0; the same arithmetic, so the same bits). Each vector
+    the friction's ``tanh`` (the same arithmetic in the same order as the single loop over the
+    whole step that they replace, so the same bits). Each vector
     iteration of one loop over a whole step was one dependency chain of ~450 cycles (the
     ``tanh`` of four stages, one after the other) in a body of ~1000 instructions, so the core
     could not overlap two iterations; the short loops' iterations overlap. Measured in a lane
