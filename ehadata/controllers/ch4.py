@@ -246,8 +246,7 @@ def _flat(typingctx, a):
     def codegen(context, builder, signature, args):
         src = context.make_array(signature.args[0])(context, builder, args[0])
         out = context.make_array(signature.return_type)(context, builder)
-        n = builder.mul(src.nitems, context.get_constant(types.intp, 1))
-        populate_array(out, data=src.data, shape=[n], strides=[src.itemsize], itemsize=src.itemsize,
+        populate_array(out, data=src.data, shape=[src.nitems], strides=[src.itemsize], itemsize=src.itemsize,
                        meminfo=src.meminfo, parent=src.parent)
         result = out._getvalue()
         context.nrt.incref(builder, signature.return_type, result)
