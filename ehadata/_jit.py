@@ -9,14 +9,14 @@ gives the core two independent chains to overlap. Measured on the 2-core benchma
 the SOED sub-step loop 8.0-8.7 to 5.3-6.3 ns per run and sub-step, the ch4 closed loop 41.0
 to 38.7 ms per 30 s run (medians).
 
-The simulator's RK4 lane loops (``ehadata.simulation._rk4_lanes``) and the chapter-4 kernels'
-workspace loops (``ehadata.controllers.ch4.front_end``) are *not* interleaved: LLVM ignores a
-forced count in a loop with a dependence of known distance, and those loops read and write one
-array whose rows are a constant distance apart (LLVM's remark: "Ignoring user-specified
-interleave count due to possibly unsafe dependencies"). Forcing it on the RK4 loop anyway (a
-constant trip count lifts the objection) measured no gain, 43.7 against 45.6 ns per run and
-step. The SOED sub-steps therefore stay on the kernel's own arrays, where they are interleaved
-(on a workspace: 4.5 to 6.3 ns per run and sub-step).
+The simulator's RK4 lane loops (``ehadata.simulation._rk4_lanes``) are *not* interleaved: LLVM
+ignores a forced count in a loop with a dependence of known distance, and those loops read and
+write one flat state array whose rows are a block apart (LLVM's remark: "Ignoring
+user-specified interleave count due to possibly unsafe dependencies"). Forcing it on the single
+RK4 loop of 0.4.0 anyway (a constant trip count lifts the objection) measured no gain, 43.7
+against 45.6 ns per run and step. For the same reason the SOED sub-steps stay on the kernel's
+own (row, lane) arrays, whose row stride is a run-time value: on a workspace with rows a
+constant distance apart they are not interleaved, 4.5 against 6.3 ns per run and sub-step.
 
 Bits: interleaving reorders independent iterations only. Without ``fastmath`` (ehadata uses
 none) LLVM neither vectorises nor interleaves floating-point reductions, so every run's

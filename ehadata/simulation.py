@@ -847,9 +847,9 @@ def _schedule(scenarios) -> np.ndarray:
 _MADV_POPULATE_WRITE = 23
 
 
-def _record_array(shape, dtype=np.float64) -> np.ndarray:
+def _record_array(shape, dtype=np.float64, populate=True) -> np.ndarray:
     """A zero-filled record array on pages the kernel will not back by transparent huge pages,
-    faulted in by the kernel in one pass.
+    faulted in by the kernel in one pass if ``populate``.
 
     NumPy asks for huge pages on large arrays; on a kernel whose THP defragmentation is set to
     ``madvise`` (a common default) each first touch may then stall on memory compaction, which
@@ -858,7 +858,9 @@ def _record_array(shape, dtype=np.float64) -> np.ndarray:
     faults, and as every page of a record array is written, ``MADV_POPULATE_WRITE`` (Linux
     5.14) faults them all in at once: 0.75-0.85 s instead of 1.0-1.1 s of system time for
     1.5 GB (a batch of 256 runs recorded at 1 kHz) on a KVM guest. Older kernels refuse the
-    advice and fault the pages in on first touch.
+    advice and fault the pages in on first touch. The ground-truth arrays of a batch with
+    fault-free runs are not populated: those runs' rows are never written (their truth is
+    zero), so their pages are never allocated, and the faulty runs' rows fault in as written.
     """
     size = int(np.prod(shape)) * np.dtype(dtype).itemsize
     if size < 1 << 22 or not hasattr(mmap, "MADV_NOHUGEPAGE"):
@@ -866,7 +868,8 @@ def _record_array(shape, dtype=np.float64) -> np.ndarray:
     buf = mmap.mmap(-1, size)
     buf.madvise(mmap.MADV_NOHUGEPAGE)
     try:
-        buf.madvise(_MADV_POPULATE_WRITE)
+        if populate:
+            buf.madvise(_MADV_POPULATE_WRITE)
     except OSError:
         pass
     return np.frombuffer(buf, dtype).reshape(shape)
@@ -963,8 +966,9 @@ def simulate(scenarios, *, seeds: Sequence[int] | None = None, record_interval_s
     y_rec = _record_array((n, n_rec, 3))
     u_rec = _record_array((n, n_rec))
     r_rec = _record_array((n, n_rec))
-    mag_rec = _record_array((n, n_rec, 6))
-    act_rec = _record_array((n, n_rec, 6), np.int8)
+    every_run_faulty = bool(np.all(nf > 0))
+    mag_rec = _record_array((n, n_rec, 6), populate=every_run_faulty)
+    act_rec = _record_array((n, n_rec, 6), np.int8, populate=every_run_faulty)
     log_rec = _record_array((n, n_rec, n_log))
     status = np.zeros(n, dtype=np.int8)
     div_t = np.zeros(n)

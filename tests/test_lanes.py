@@ -69,8 +69,8 @@ def test_batch_across_block_boundaries_equals_runs_one_by_one():
 @pytest.mark.parametrize("cls", (Ch4Proposed, Ch4Pid, Ch4Bctde))
 @pytest.mark.parametrize("n", (9, 32, 70))
 def test_controller_step_is_the_lane_kernel_on_one_column(cls, n):
-    """Controller.step (the scalar kernel, run by run) against one lane-kernel call on a block:
-    9 lanes, a whole workspace of 32 (its flat copies) and 70 (three workspace passes)."""
+    """Controller.step (the scalar kernel, run by run) against one lane-kernel call on a block
+    of 9, 32 (the simulator's block) and 70 lanes, for each chapter-4 law."""
     ctrl = cls()
     rng = np.random.default_rng(4)
     p = ctrl.parameters(PlantParameters(), 2e-4)
@@ -92,19 +92,6 @@ def test_controller_step_is_the_lane_kernel_on_one_column(cls, n):
     assert np.array_equal(log, log_cols.T)
     assert np.all(np.isfinite(u)) and np.unique(u).size == n
     assert not np.array_equal(new_state, state)
-
-
-def test_ch4_workspace_holds_every_ch4_controller():
-    """The ch4 kernels' workspace rows (ehadata.controllers.ch4.front_end) fit each controller's
-    parameters, state and signals."""
-    from ehadata.controllers import ch4
-    for cls in (Ch4Proposed, Ch4Pid, Ch4Bctde):
-        ctrl = cls()
-        p = ctrl.parameters(PlantParameters(), 2e-4)
-        assert p.size <= ch4.N_P_MAX
-        assert ctrl.initial_state(np.zeros(3), np.zeros(4), p).size <= ch4.N_S_MAX
-        assert len(cls.signals) <= ch4.N_LOG_MAX
-    assert ch4.N_P_MAX == Ch4Proposed().parameters(PlantParameters(), 2e-4).size
 
 
 def _ch6_runs(n, duration_s=0.6):

@@ -36,10 +36,6 @@ import numpy as np
 
 from ehadata import _jit  # noqa: F401  (interleaves the loops compiled below; see ehadata._jit)
 from ehadata import vecmath as vm
-from numba.core import types
-from numba.core.extending import intrinsic
-from numba.np.arrayobj import populate_array
-
 from ehadata.controllers.base import LANE_KERNEL_SIGNATURE, Controller, non_negative, on_one_column, positive
 from ehadata.errors import bad_value
 from ehadata.result import SignalSpec
@@ -221,101 +217,21 @@ def soed_substep(tau, a1, a2, a3, psi1, c0, c1, c2):
     return c0 + tau * w0, c1 + tau * w1, c2 + tau * (-a3 * (1.0 if d2 > 0.0 else (-1.0 if d2 < 0.0 else 0.0)))
 
 
-#: Lanes of the kernels' workspace: the simulator's block (:data:`ehadata.simulation.BLOCK`).
-LANES = 32
-#: Rows of the workspace (see :func:`front_end`): y (3), the reference and its derivatives (4),
-#: u_prev, u (psi1 until the law overwrites it), then the parameters, the state and the log
-#: signals at the sizes of the family's largest member (the proposed law's).
-W_Y, W_REF, W_UP, W_U, W_P = 0, 3, 7, 8, 9
-N_P_MAX = N_COMMON_P + 9
-W_S = W_P + N_P_MAX
-N_S_MAX = N_COMMON_S + 2
-W_LOG = W_S + N_S_MAX
-N_LOG_MAX = len(COMMON_SIGNALS) + 3
-N_W = W_LOG + N_LOG_MAX
-
-
-@intrinsic
-def _flat(typingctx, a):
-    """A 1-D view of the C-contiguous array ``a``, sharing its memory (``a.reshape(a.size)``
-    without numba's reshape helper, a function call every time)."""
-    if not isinstance(a, types.Array) or a.layout != "C":
-        return None
-    flat = types.Array(a.dtype, 1, "C")
-
-    def codegen(context, builder, signature, args):
-        src = context.make_array(signature.args[0])(context, builder, args[0])
-        out = context.make_array(signature.return_type)(context, builder)
-        populate_array(out, data=src.data, shape=[src.nitems], strides=[src.itemsize], itemsize=src.itemsize,
-                       meminfo=src.meminfo, parent=src.parent)
-        result = out._getvalue()
-        context.nrt.incref(builder, signature.return_type, result)
-        return result
-
-    return flat(a), codegen
-
-
 @nb.njit(cache=True, inline="always", error_model="numpy")
-def _rows_in(w, row, a, c, m):
-    """Lanes ``c:c + m`` of the rows of ``a`` into workspace rows ``row...``, columns ``0:m``:
-    one flat loop when ``a`` is a whole block of :data:`LANES` lanes, else one loop per row."""
-    if m == LANES and a.shape[1] == LANES:
-        wf = _flat(w)
-        af = _flat(a)
-        o = row * LANES
-        for i in range(af.size):
-            wf[o + i] = af[i]
-    else:
-        for r in range(a.shape[0]):
-            for l in range(m):
-                w[row + r, l] = a[r, c + l]
+def front_end(t, y, u_prev, p, s, log, psi1):
+    """SOED, TDE and FDTDE of every lane (column) of a block; writes ``psi1`` and ``log[0:4]``.
 
+    Afterwards ``s[S_CHI1]``, ``s[S_CHI2]`` hold psi2, psi3, ``log[0]`` delta_hat and
+    ``s[S_L3_PREV]`` the sample's L3. ``p[C_IDEAL]`` is read from the first lane: the
+    ideal-derivative mode runs one lane at a time (:func:`one_lane`, which sets chi from the
+    plant truth first). ``psi1`` may be the kernel's output ``u`` (it is not read here before
+    it is written), which saves an allocation per sample.
 
-@nb.njit(cache=True, inline="always", error_model="numpy")
-def _rows_out(w, row, a, c, m):
-    """The inverse of :func:`_rows_in`."""
-    if m == LANES and a.shape[1] == LANES:
-        wf = _flat(w)
-        af = _flat(a)
-        o = row * LANES
-        for i in range(af.size):
-            af[i] = wf[o + i]
-    else:
-        for r in range(a.shape[0]):
-            for l in range(m):
-                a[r, c + l] = w[row + r, l]
-
-
-@nb.njit(cache=True, inline="always", error_model="numpy")
-def _gather_front(w, y, u_prev, p, s, c, m):
-    """Lanes ``c:c + m`` of the front end's inputs and state into workspace columns ``0:m``."""
-    _rows_in(w, W_Y, y, c, m)
-    for l in range(m):
-        w[W_UP, l] = u_prev[c + l]
-    _rows_in(w, W_P, p, c, m)
-    _rows_in(w, W_S, s, c, m)
-
-
-@nb.njit(cache=True, inline="always", error_model="numpy")
-def _gather(w, y, ref, u_prev, p, s, c, m):
-    """:func:`_gather_front` and the reference rows."""
-    _gather_front(w, y, u_prev, p, s, c, m)
-    _rows_in(w, W_REF, ref, c, m)
-
-
-@nb.njit(cache=True, inline="always", error_model="numpy")
-def _scatter(w, s, log, u, c, m):
-    """Workspace columns ``0:m`` back to lanes ``c:c + m`` of the state, the log and ``u``."""
-    _rows_out(w, W_S, s, c, m)
-    _rows_out(w, W_LOG, log, c, m)
-    for l in range(m):
-        u[c + l] = w[W_U, l]
-
-
-@nb.njit(cache=True, inline="always", error_model="numpy")
-def _soed_lanes(y, p, s, psi1):
-    """The SOED sub-steps (4.11)-(4.12) of every lane, on the kernel's own arrays (see
-    :func:`front_end`); psi1 (the measured position less any jump offset) into ``psi1``."""
+    Every loop runs over the lanes innermost. The sub-steps, where the time goes, are
+    vectorised by LLVM; they run unmasked for the sub-step count common to all lanes and
+    masked only for lanes with more. The other loops read and write too many rows for LLVM's
+    runtime alias checks to pay off at 32 lanes, and stay scalar.
+    """
     nl = y.shape[1]
     if p[C_IDEAL, 0] == 0.0:
         for l in range(nl):
@@ -342,85 +258,43 @@ def _soed_lanes(y, p, s, psi1):
                 s[S_CHI0, l] = n0 if go else c0
                 s[S_CHI1, l] = n1 if go else c1
                 s[S_CHI2, l] = n2 if go else c2
-
-
-@nb.njit(cache=True, inline="always", error_model="numpy")
-def _tde_w(t, w, m):
-    """The TDE (4.13)-(4.15) and FDTDE (4.16) after the sub-steps, on workspace columns
-    ``0:m``; psi1 into row ``W_U``, the log's first four rows."""
-    for l in range(m):
-        ts = w[W_P + C_TS, l]
-        w[W_S + S_YPREV, l] = w[W_Y, l]
-        w[W_U, l] = w[W_Y, l] - w[W_S + S_OFF3, l]
-        g = w[W_P + C_BLEED, l]                            # bleed the jump back in (three lags tau)
-        w[W_S + S_OFF3, l] += g * (w[W_S + S_OFF2, l] - w[W_S + S_OFF3, l])
-        w[W_S + S_OFF2, l] += g * (w[W_S + S_OFF1, l] - w[W_S + S_OFF2, l])
-        w[W_S + S_OFF1, l] -= g * w[W_S + S_OFF1, l]
-        psi2 = w[W_S + S_CHI1, l]
-        psi3 = w[W_S + S_CHI2, l]
-        x3 = w[W_Y + 2, l]
-        k = w[W_S + S_K, l]
-        wa = w[W_P + C_WA, l]
-        bm = w[W_P + C_BM, l]
-        phi1 = psi3 + bm * psi2 - wa * x3
-        L3 = lie3(bm, wa, w[W_P + C_PB, l], w[W_P + C_PC, l], psi2, x3)
+    for l in range(nl):
+        ts = p[C_TS, l]
+        s[S_YPREV, l] = y[0, l]
+        psi1[l] = y[0, l] - s[S_OFF3, l]
+        g = p[C_BLEED, l]                                  # bleed the jump back in (three lags tau)
+        s[S_OFF3, l] += g * (s[S_OFF2, l] - s[S_OFF3, l])
+        s[S_OFF2, l] += g * (s[S_OFF1, l] - s[S_OFF2, l])
+        s[S_OFF1, l] -= g * s[S_OFF1, l]
+        psi2 = s[S_CHI1, l]
+        psi3 = s[S_CHI2, l]
+        x3 = y[2, l]
+        k = s[S_K, l]
+        wa = p[C_WA, l]
+        phi1 = psi3 + p[C_BM, l] * psi2 - wa * x3
+        L3 = lie3(p[C_BM, l], wa, p[C_PB, l], p[C_PC, l], psi2, x3)
         # auxiliary input realised over the last sample (4.9): v_rho = L3 + w_a w_b u
-        u_prev = w[W_UP, l]
-        v_prev = w[W_S + S_L3_PREV, l] + wa * wb(w[W_P + C_PA, l], w[W_P + C_PS, l], w[W_S + S_X3_PREV, l],
-                                                 u_prev) * u_prev
+        v_prev = s[S_L3_PREV, l] + wa * wb(p[C_PA, l], p[C_PS, l], s[S_X3_PREV, l], u_prev[l]) * u_prev[l]
         # tde_jerk = "pressure" (not the thesis): the rate of phi1 low-passed, plus the hydraulics
-        dphi1 = w[W_S + S_DPHI1, l] + min(w[W_P + C_BLEND, l] * ts, 1.0) * (
-            (phi1 - w[W_S + S_PHI1_PREV, l]) / ts - w[W_S + S_DPHI1, l])
-        pressure_jerk = wa * (x3 - w[W_S + S_X3_PREV, l]) / ts - bm * 0.5 * (psi3 + w[W_S + S_PSI3_PREV, l]) + dphi1
-        by_pressure = w[W_P + C_JERK, l] != 0.0 and k != 0.0
-        w[W_S + S_DPHI1, l] = dphi1 if by_pressure else w[W_S + S_DPHI1, l]
-        jerk = pressure_jerk if by_pressure else (psi3 - w[W_S + S_PSI3_PREV, l]) / ts
+        dphi1 = s[S_DPHI1, l] + min(p[C_BLEND, l] * ts, 1.0) * ((phi1 - s[S_PHI1_PREV, l]) / ts - s[S_DPHI1, l])
+        pressure_jerk = wa * (x3 - s[S_X3_PREV, l]) / ts - p[C_BM, l] * 0.5 * (psi3 + s[S_PSI3_PREV, l]) + dphi1
+        by_pressure = p[C_JERK, l] != 0.0 and k != 0.0
+        s[S_DPHI1, l] = dphi1 if by_pressure else s[S_DPHI1, l]
+        jerk = pressure_jerk if by_pressure else (psi3 - s[S_PSI3_PREV, l]) / ts
         delta = 0.0 if k == 0.0 else jerk - v_prev         # (4.13)-(4.15)
-        w[W_S + S_PSI3_PREV, l] = psi3
-        w[W_S + S_PHI1_PREV, l] = phi1
-        w[W_S + S_L3_PREV, l] = L3
-        w[W_S + S_X3_PREV, l] = x3
-        w[W_S + S_K, l] = k + 1.0
+        s[S_PSI3_PREV, l] = psi3
+        s[S_PHI1_PREV, l] = phi1
+        s[S_L3_PREV, l] = L3
+        s[S_X3_PREV, l] = x3
+        s[S_K, l] = k + 1.0
         # FDTDE (4.16) with dwell [DEF-17], armed after the start-up transient [DEF-18]
-        dwell = w[W_S + S_DWELL, l] + 1.0 if t >= w[W_P + C_ARM, l] and abs(delta) > w[W_P + C_MU, l] else 0.0
-        w[W_S + S_DWELL, l] = dwell
-        w[W_S + S_ALARM, l] = 1.0 if dwell >= w[W_P + C_DWELL, l] else w[W_S + S_ALARM, l]
-        w[W_LOG, l] = delta
-        w[W_LOG + 1, l] = w[W_S + S_ALARM, l]
-        w[W_LOG + 2, l] = psi2
-        w[W_LOG + 3, l] = psi3
-
-
-@nb.njit(cache=True, inline="always", error_model="numpy")
-def front_end(t, y, u_prev, p, s, log, psi1):
-    """SOED, TDE and FDTDE of every lane (column) of a block; writes ``psi1`` and ``log[0:4]``.
-
-    Afterwards ``s[S_CHI1]``, ``s[S_CHI2]`` hold psi2, psi3, ``log[0]`` delta_hat and
-    ``s[S_L3_PREV]`` the sample's L3. ``p[C_IDEAL]`` is read from the first lane: the
-    ideal-derivative mode runs one lane at a time (:func:`one_lane`, which sets chi from the
-    plant truth first).
-
-    After the sub-steps (:func:`_soed_lanes`, on the kernel's own arrays) the lanes go
-    through a workspace of :data:`LANES` columns (:func:`_gather`, :func:`_tde_w`,
-    :func:`_scatter`; the laws work there too), where every row is a constant number of
-    elements from every other. On the kernel's own arrays LLVM needs a runtime overlap check
-    between every row written and every other row (the row stride is a run-time value); for
-    the TDE and the laws the checks did not pay off at 32 lanes and those loops ran scalar
-    (42 % of the proposed kernel's time in a profile of C4-S1); in the workspace they
-    vectorise, and the copies in and out are flat loops (the same arithmetic, so the same
-    bits). The sub-steps stay on the kernel's arrays because LLVM does not interleave a loop
-    whose dependences have a known distance (see :mod:`ehadata._jit`), and interleaving is
-    what makes them fast. They run unmasked for the sub-step count common to all lanes and
-    masked only for lanes with more.
-    """
-    nl = y.shape[1]
-    w = np.empty((N_W, LANES))
-    _soed_lanes(y, p, s, psi1)
-    for c in range(0, nl, LANES):
-        m = min(LANES, nl - c)
-        _gather_front(w, y, u_prev, p, s, c, m)
-        _tde_w(t, w, m)
-        _scatter(w, s, log[:4], psi1, c, m)
+        dwell = s[S_DWELL, l] + 1.0 if t >= p[C_ARM, l] and abs(delta) > p[C_MU, l] else 0.0
+        s[S_DWELL, l] = dwell
+        s[S_ALARM, l] = 1.0 if dwell >= p[C_DWELL, l] else s[S_ALARM, l]
+        log[0, l] = delta
+        log[1, l] = s[S_ALARM, l]
+        log[2, l] = psi2
+        log[3, l] = psi3
 
 
 @nb.njit(cache=True, inline="always", error_model="numpy")
@@ -450,37 +324,28 @@ S_I, S_ETA = N_COMMON_S, N_COMMON_S + 1
 
 @nb.njit(LANE_KERNEL_SIGNATURE, cache=True, error_model="numpy")
 def _proposed_lanes(t, y, ref, u_prev, p, s, log, u):
-    nl = y.shape[1]
-    w = np.empty((N_W, LANES))                               # see front_end
-    _soed_lanes(y, p, s, u)                                  # psi1 in u
-    for c in range(0, nl, LANES):
-        m = min(LANES, nl - c)
-        _gather(w, y, ref, u_prev, p, s, c, m)
-        _tde_w(t, w, m)
-        for l in range(m):
-            ts = w[W_P + C_TS, l]
-            psi2 = w[W_S + S_CHI1, l]
-            psi3 = w[W_S + S_CHI2, l]
-            e1 = w[W_REF, l] - w[W_U, l]                     # (4.17), psi1 in W_U
-            e2 = w[W_REF + 1, l] - psi2
-            e3 = w[W_REF + 2, l] - psi3
-            w[W_S + S_I, l] += ts * e1
-            k0, k1, k2 = w[W_P + P_K0, l], w[W_P + P_K1, l], w[W_P + P_K2, l]
-            surf = k0 * w[W_S + S_I, l] + k1 * e1 + k2 * e2 + e3   # (4.19), RES-8
-            eta = w[W_S + S_ETA, l]
-            eta = min(eta + ts * abs(surf) / w[W_P + P_GAMMA, l], w[W_P + P_ETAMAX, l]) \
-                if abs(surf) > w[W_P + P_EPSD, l] else eta
-            w[W_S + S_ETA, l] = eta                          # (4.26), (4.31), projection
-            sat = min(max(surf / w[W_P + P_EPS, l], -1.0), 1.0)    # (4.30)
-            dmax = w[W_P + P_DMAX, l]
-            delta = min(max(w[W_LOG, l], -dmax), dmax)       # bounded TDE
-            v = w[W_REF + 3, l] + k0 * e1 + k1 * e2 + k2 * e3 + w[W_P + P_KS, l] * surf + eta * sat - delta
-            w[W_LOG + 4, l] = surf                           # (4.23)-(4.25), RES-9
-            w[W_LOG + 5, l] = eta
-            w[W_LOG + 6, l] = v
-            w[W_U, l] = invert(w[W_P + C_WA, l], w[W_P + C_PA, l], w[W_P + C_PS, l], v, w[W_S + S_L3_PREV, l],
-                               w[W_Y + 2, l])
-        _scatter(w, s, log, u, c, m)
+    psi1 = u                                                 # psi1 in u until the law overwrites it
+    front_end(t, y, u_prev, p, s, log, psi1)
+    for l in range(y.shape[1]):
+        ts = p[C_TS, l]
+        psi2 = s[S_CHI1, l]
+        psi3 = s[S_CHI2, l]
+        e1 = ref[0, l] - psi1[l]                             # (4.17)
+        e2 = ref[1, l] - psi2
+        e3 = ref[2, l] - psi3
+        s[S_I, l] += ts * e1
+        k0, k1, k2 = p[P_K0, l], p[P_K1, l], p[P_K2, l]
+        surf = k0 * s[S_I, l] + k1 * e1 + k2 * e2 + e3       # (4.19), RES-8
+        eta = s[S_ETA, l]
+        eta = min(eta + ts * abs(surf) / p[P_GAMMA, l], p[P_ETAMAX, l]) if abs(surf) > p[P_EPSD, l] else eta
+        s[S_ETA, l] = eta                                    # (4.26), (4.31), projection
+        sat = min(max(surf / p[P_EPS, l], -1.0), 1.0)        # (4.30)
+        delta = min(max(log[0, l], -p[P_DMAX, l]), p[P_DMAX, l])   # bounded TDE
+        v = ref[3, l] + k0 * e1 + k1 * e2 + k2 * e3 + p[P_KS, l] * surf + eta * sat - delta  # (4.23)-(4.25), RES-9
+        log[4, l] = surf
+        log[5, l] = eta
+        log[6, l] = v
+        u[l] = invert(p[C_WA, l], p[C_PA, l], p[C_PS, l], v, s[S_L3_PREV, l], y[2, l])
 
 
 @nb.njit(cache=True, error_model="numpy")
@@ -562,21 +427,14 @@ S_INT, S_EPREV = N_COMMON_S, N_COMMON_S + 1
 
 @nb.njit(LANE_KERNEL_SIGNATURE, cache=True, error_model="numpy")
 def _pid_lanes(t, y, ref, u_prev, p, s, log, u):
-    nl = y.shape[1]
-    w = np.empty((N_W, LANES))                               # see front_end
-    _soed_lanes(y, p, s, u)                                  # FDTDE monitor only; psi1 in u
-    for c in range(0, nl, LANES):
-        m = min(LANES, nl - c)
-        _gather(w, y, ref, u_prev, p, s, c, m)
-        _tde_w(t, w, m)
-        for l in range(m):
-            ts = w[W_P + C_TS, l]
-            e = w[W_REF, l] - w[W_Y, l]
-            w[W_S + S_INT, l] += ts * e
-            de = 0.0 if w[W_S + S_K, l] <= 1.0 else (e - w[W_S + S_EPREV, l]) / ts   # backward difference
-            w[W_S + S_EPREV, l] = e
-            w[W_U, l] = w[W_P + PID_KP, l] * e + w[W_P + PID_KI, l] * w[W_S + S_INT, l] + w[W_P + PID_KD, l] * de
-        _scatter(w, s, log, u, c, m)
+    front_end(t, y, u_prev, p, s, log, u)                  # FDTDE monitor only; psi1 in u, overwritten
+    for l in range(y.shape[1]):
+        ts = p[C_TS, l]
+        e = ref[0, l] - y[0, l]
+        s[S_INT, l] += ts * e
+        de = 0.0 if s[S_K, l] <= 1.0 else (e - s[S_EPREV, l]) / ts   # backward difference
+        s[S_EPREV, l] = e
+        u[l] = p[PID_KP, l] * e + p[PID_KI, l] * s[S_INT, l] + p[PID_KD, l] * de
 
 
 @nb.njit(cache=True, error_model="numpy")
@@ -624,29 +482,21 @@ B_K1, B_K2, B_K3 = range(N_COMMON_P, N_COMMON_P + 3)
 
 @nb.njit(LANE_KERNEL_SIGNATURE, cache=True, error_model="numpy")
 def _bctde_lanes(t, y, ref, u_prev, p, s, log, u):
-    nl = y.shape[1]
-    w = np.empty((N_W, LANES))                               # see front_end
-    _soed_lanes(y, p, s, u)                                  # psi1 in u
-    for c in range(0, nl, LANES):
-        m = min(LANES, nl - c)
-        _gather(w, y, ref, u_prev, p, s, c, m)
-        _tde_w(t, w, m)
-        for l in range(m):
-            psi2 = w[W_S + S_CHI1, l]
-            psi3 = w[W_S + S_CHI2, l]
-            kb1, kb2, kb3 = w[W_P + B_K1, l], w[W_P + B_K2, l], w[W_P + B_K3, l]
-            r0, r1, r2, r3 = w[W_REF, l], w[W_REF + 1, l], w[W_REF + 2, l], w[W_REF + 3, l]
-            z1 = w[W_U, l] - r0                              # psi1 in W_U
-            a1 = r1 - kb1 * z1
-            z2 = psi2 - a1
-            a1dot = r2 - kb1 * (psi2 - r1)
-            a2 = a1dot - kb2 * z2 - z1
-            z3 = psi3 - a2
-            a2dot = r3 - kb1 * (psi3 - r2) - kb2 * (psi3 - a1dot) - (psi2 - r1)
-            v = a2dot - kb3 * z3 - z2 - w[W_LOG, l]
-            w[W_U, l] = invert(w[W_P + C_WA, l], w[W_P + C_PA, l], w[W_P + C_PS, l], v, w[W_S + S_L3_PREV, l],
-                               w[W_Y + 2, l])
-        _scatter(w, s, log, u, c, m)
+    psi1 = u                                                 # psi1 in u until the law overwrites it
+    front_end(t, y, u_prev, p, s, log, psi1)
+    for l in range(y.shape[1]):
+        psi2 = s[S_CHI1, l]
+        psi3 = s[S_CHI2, l]
+        kb1, kb2, kb3 = p[B_K1, l], p[B_K2, l], p[B_K3, l]
+        z1 = psi1[l] - ref[0, l]
+        a1 = ref[1, l] - kb1 * z1
+        z2 = psi2 - a1
+        a1dot = ref[2, l] - kb1 * (psi2 - ref[1, l])
+        a2 = a1dot - kb2 * z2 - z1
+        z3 = psi3 - a2
+        a2dot = ref[3, l] - kb1 * (psi3 - ref[2, l]) - kb2 * (psi3 - a1dot) - (psi2 - ref[1, l])
+        v = a2dot - kb3 * z3 - z2 - log[0, l]
+        u[l] = invert(p[C_WA, l], p[C_PA, l], p[C_PS, l], v, s[S_L3_PREV, l], y[2, l])
 
 
 @nb.njit(cache=True, error_model="numpy")
