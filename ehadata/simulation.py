@@ -36,6 +36,9 @@ from collections.abc import Collection, Sequence
 from dataclasses import dataclass
 
 import numba as nb
+from numba.core import types
+from numba.core.extending import intrinsic
+from numba.np.arrayobj import populate_array
 import numpy as np
 
 from ehadata import _jit  # noqa: F401  (interleaves the loops compiled below; see ehadata._jit)
@@ -274,10 +277,30 @@ L_XS, L_ACC, L_FEM, L_TANH = L_F + 9, L_F + 12, L_F + 15, L_F + 17
 N_LANE = L_TANH + 1
 
 
+@intrinsic
+def _flat_view(typingctx, a):
+    """``a.reshape(a.size)`` for a C-contiguous array, without the call to numba's reshape
+    helper that ``reshape`` makes every time (the lane loops below flatten the block's state at
+    every plant step and sample)."""
+    if not isinstance(a, types.Array) or a.layout != "C":
+        return None
+
+    def codegen(context, builder, signature, args):
+        src = context.make_array(signature.args[0])(context, builder, args[0])
+        out = context.make_array(signature.return_type)(context, builder)
+        populate_array(out, data=src.data, shape=[src.nitems], strides=[src.itemsize], itemsize=src.itemsize,
+                       meminfo=src.meminfo, parent=src.parent)
+        result = out._getvalue()
+        context.nrt.incref(builder, signature.return_type, result)
+        return result
+
+    return types.Array(a.dtype, 1, "C")(a), codegen
+
+
 @nb.njit(cache=True, error_model="numpy")
 def _step_spans(ls, nl, s_i, t, t_end):
     """Span of every run's ``s_i``-th plant step of the sample, and whether the run takes it."""
-    f = ls.reshape(ls.size)  # flat, so that rows are a constant BLOCK apart and the loops vectorise
+    f = _flat_view(ls)  # flat, so that rows are a constant BLOCK apart and the loops vectorise
     for l in range(nl):
         n = f[(L_N) * BLOCK + l]
         tc = t + (s_i - 1) * f[(L_HK) * BLOCK + l]
@@ -291,7 +314,7 @@ def _step_spans(ls, nl, s_i, t, t_end):
 def _fault_values(ls, fts):
     """C_t, nu and zeta_u at every run's step start, midpoint and end (:func:`actuator_faults`
     over the (row, field, run) fault table, the same sums in the same order)."""
-    f = ls.reshape(ls.size)
+    f = _flat_view(ls)
     nl = fts.shape[2]
     for l in range(nl):
         for c in range(3):
@@ -421,7 +444,7 @@ def _rk4_lanes(ls, pp, dp):
     (measured: 44.3 to 41.0 ns per run and step for healthy runs). Both copies do the same
     arithmetic on every run whose leakage is zero (the flow is skipped there either way).
     """
-    f = ls.reshape(ls.size)  # flat, so that rows are a constant BLOCK apart and the loops vectorise
+    f = _flat_view(ls)  # flat, so that rows are a constant BLOCK apart and the loops vectorise
     nl = pp.shape[1]
     leaky = False
     for l in range(nl):
@@ -458,7 +481,7 @@ def _columns(a, b0, b1):
 def _measure(ls, y):
     """The true states of every run of a block into ``y`` (3, run); the simulator then adds the
     sensor faults and :func:`_noise_and_quantise` (6.2)."""
-    f = ls.reshape(ls.size)
+    f = _flat_view(ls)
     nl = y.shape[1]
     for c in range(3):
         for l in range(nl):
@@ -506,7 +529,7 @@ def _noise_and_quantise(y, rng, sp, draws, three):
 def _plan_steps(ls, fts, dp, rot, t, t_end, ts, n_sub, n_sub_leak):
     """Every run's number and length of plant steps over [t, t_end): finer steps where a
     leakage (fault or disturbance) is present anywhere in the sample. Returns the maximum."""
-    f = ls.reshape(ls.size)
+    f = _flat_view(ls)
     nl = dp.shape[1]
     for l in range(nl):
         f[L_N * BLOCK + l] = 1.0 if dp[DP_LEAK, l] != 0.0 and t_end > dp[DP_LEAK_START, l] else 0.0
@@ -533,7 +556,7 @@ def _plan_steps(ls, fts, dp, rot, t, t_end, ts, n_sub, n_sub_leak):
 def _divergence(ls, pp, u_prev, active, p_limit_factor, y_limit, reason):
     """Every active run's divergence code after a sample: 1 non-finite, 2 pressure, 3 position,
     0 none (and 0 for runs already stopped, whose state is no longer looked at)."""
-    f = ls.reshape(ls.size)
+    f = _flat_view(ls)
     nl = pp.shape[1]
     any_ = 0
     for l in range(nl):

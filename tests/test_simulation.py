@@ -251,3 +251,24 @@ def test_every_example_scenario_loads_and_runs(path):
                                            for f in sc.to_dict().get("faults", [])]})
     res = simulate(short)
     assert res.status[0] == 0 and np.isfinite(res["position_m"]).all()
+
+
+def test_flat_view_is_the_flat_reshape_sharing_memory():
+    """The simulator's ``_flat_view``: the array's elements in C order, writes reaching the
+    original, and the original kept alive by the view alone."""
+    import numba as nb
+
+    from ehadata.simulation import _flat_view
+
+    @nb.njit
+    def flat_and_write(a):
+        v = _flat_view(a)
+        v[5] = -1.0
+        return v
+
+    a = np.arange(12.0).reshape(3, 4)
+    v = flat_and_write(a)
+    assert v.shape == (12,) and a[1, 1] == -1.0
+    assert np.array_equal(v, a.reshape(-1))
+    v2 = flat_and_write(np.arange(6.0).reshape(2, 3))  # the temporary lives on in the view
+    assert np.array_equal(v2, [0.0, 1.0, 2.0, 3.0, 4.0, -1.0])
