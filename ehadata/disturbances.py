@@ -16,7 +16,7 @@ from dataclasses import dataclass, fields, replace
 
 import numpy as np
 
-from ehadata.errors import bad_value
+from ehadata import validation as check
 from ehadata.presets import from_preset_or_table
 
 
@@ -64,16 +64,14 @@ class Disturbance:
         for f in fields(self):
             value = getattr(self, f.name)
             where = f"disturbance.{f.name}"
-            if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-                raise bad_value(where, "a finite number", value)
             if f.name.endswith("_mismatch"):
-                if not -1.0 < value < 1.0:
-                    raise bad_value(where, "a float in (-1, 1)", value)
+                check.real(where, value, low=-1.0, high=1.0, low_open=True, high_open=True)
             elif f.name == "stribeck_velocity_m_s":
-                if value <= 0:
-                    raise bad_value(where, "a float > 0", value)
-            elif f.name not in ("load_offset_n", "load_amplitude_n", "flow_amplitude_m3_s") and value < 0:
-                raise bad_value(where, "a float >= 0", value)
+                check.positive(where, value)
+            elif f.name in ("load_offset_n", "load_amplitude_n", "flow_amplitude_m3_s"):
+                check.real(where, value)
+            else:
+                check.non_negative(where, value)
 
     def vector(self) -> np.ndarray:
         """Pack for the compiled plant (layout: :data:`DISTURBANCE_VECTOR`)."""

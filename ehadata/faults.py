@@ -23,6 +23,7 @@ from typing import ClassVar
 
 import numpy as np
 
+from ehadata import validation as check
 from ehadata.errors import ConfigError, bad_value
 
 #: Ground-truth channels, one per fault component, in this order.
@@ -43,23 +44,6 @@ SENSOR_CHANNELS = ("position", "velocity", "pressure")
 SENSOR_UNITS = ("m", "m/s", "Pa")
 
 
-def _number(where: str, value, *, low=None, high=None, low_open=False, high_open=False, allow_inf=False):
-    """Check a numeric field against a range; return it as float."""
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise bad_value(where, "a number", value)
-    value = float(value)
-    if math.isnan(value) or (math.isinf(value) and not allow_inf):
-        raise bad_value(where, "a finite number", value)
-    lo_ok = low is None or (value > low if low_open else value >= low)
-    hi_ok = high is None or (value < high if high_open else value <= high)
-    if not (lo_ok and hi_ok):
-        lb = "(" if low_open else "["
-        hb = ")" if high_open else "]"
-        raise bad_value(where, f"a float in {lb}{'-inf' if low is None else low}, "
-                               f"{'inf' if high is None else high}{hb}", value)
-    return value
-
-
 @dataclass(frozen=True, kw_only=True)
 class _Fault:
     onset_s: float
@@ -69,9 +53,9 @@ class _Fault:
     component: ClassVar[str] = "actuator"
 
     def _check_times(self, where: str) -> None:
-        _number(f"{where}.onset_s", self.onset_s, low=0.0)
+        check.real(f"{where}.onset_s", self.onset_s, low=0.0)
         if self.end_s is not None:
-            _number(f"{where}.end_s", self.end_s, low=self.onset_s, low_open=True)
+            check.real(f"{where}.end_s", self.end_s, low=self.onset_s, low_open=True)
 
     def row(self) -> np.ndarray:
         """The fault-table row for the compiled simulator."""
@@ -109,8 +93,8 @@ class Leakage(_Fault):
 
     def validate(self, where: str) -> None:
         self._check_times(where)
-        _number(f"{where}.ct0", self.ct0, low=0.0, high=1e-6)
-        _number(f"{where}.alpha_per_s", self.alpha_per_s, low=0.0, low_open=True, allow_inf=True)
+        check.real(f"{where}.ct0", self.ct0, low=0.0, high=1e-6)
+        check.real(f"{where}.alpha_per_s", self.alpha_per_s, low=0.0, low_open=True, finite=False)
 
     @property
     def magnitude(self) -> float:
@@ -141,8 +125,8 @@ class LossOfEffectiveness(_Fault):
 
     def validate(self, where: str) -> None:
         self._check_times(where)
-        _number(f"{where}.nu_final", self.nu_final, low=0.0, high=1.0)
-        _number(f"{where}.ramp_s", self.ramp_s, low=0.0)
+        check.real(f"{where}.nu_final", self.nu_final, low=0.0, high=1.0)
+        check.real(f"{where}.ramp_s", self.ramp_s, low=0.0)
 
     @property
     def magnitude(self) -> float:
@@ -164,7 +148,7 @@ class ValveBias(_Fault):
 
     def validate(self, where: str) -> None:
         self._check_times(where)
-        _number(f"{where}.bias_v", self.bias_v, low=-10.0, high=10.0)
+        check.real(f"{where}.bias_v", self.bias_v, low=-10.0, high=10.0)
 
     @property
     def magnitude(self) -> float:
@@ -198,11 +182,10 @@ class Theta:
     slope: float = 0.0
 
     def validate(self, where: str) -> None:
-        if self.kind not in THETA_KINDS:
-            raise bad_value(f"{where}.kind", f"one of {', '.join(THETA_KINDS)}", self.kind)
+        check.choice(f"{where}.kind", self.kind, THETA_KINDS)
         for name in ("offset", "amplitude", "phase_rad", "slope"):
-            _number(f"{where}.{name}", getattr(self, name))
-        _number(f"{where}.frequency_hz", self.frequency_hz, low=0.0)
+            check.real(f"{where}.{name}", getattr(self, name))
+        check.real(f"{where}.frequency_hz", self.frequency_hz, low=0.0)
 
     def to_dict(self) -> dict:
         return {f.name: getattr(self, f.name) for f in fields(self)}
@@ -233,9 +216,8 @@ class SensorFault(_Fault):
 
     def validate(self, where: str) -> None:
         self._check_times(where)
-        if self.sensor not in SENSOR_CHANNELS:
-            raise bad_value(f"{where}.sensor", f"one of {', '.join(SENSOR_CHANNELS)}", self.sensor)
-        _number(f"{where}.d_s_per_s", self.d_s_per_s, low=-1000.0, high=0.0)
+        check.choice(f"{where}.sensor", self.sensor, SENSOR_CHANNELS)
+        check.real(f"{where}.d_s_per_s", self.d_s_per_s, low=-1000.0, high=0.0)
         self.theta.validate(f"{where}.theta")
         if self.theta.kind not in ("step",) and self.d_s_per_s == 0 and self.theta.kind == "constant" \
                 and self.theta.offset == 0:
@@ -286,9 +268,7 @@ def fault_from_dict(table: dict, *, where: str, duration_s: float) -> Fault:
     if not isinstance(table, dict):
         raise bad_value(where, "a table", table)
     table = dict(table)
-    kind = table.pop("kind", None)
-    if kind not in FAULT_KINDS:
-        raise bad_value(f"{where}.kind", f"one of {', '.join(FAULT_KINDS)}", kind)
+    kind = check.choice(f"{where}.kind", table.pop("kind", None), FAULT_KINDS)
     if kind.startswith("sensor_"):
         cls = SensorFault
         theta = table.pop("theta", {"kind": "constant"})

@@ -7,12 +7,12 @@ the simulated (true) plant may differ from it by the relative mismatches of a
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, fields, replace
 
 import numpy as np
 
-from ehadata.errors import ConfigError, bad_value
+from ehadata import validation as check
+from ehadata.errors import ConfigError
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -59,12 +59,10 @@ class PlantParameters:
     def __post_init__(self) -> None:
         for f in fields(self):
             value = getattr(self, f.name)
-            if isinstance(value, bool) or not isinstance(value, (int, float)):
-                raise bad_value(f"plant.{f.name}", "a number", value)
-            allow_zero = f.name in ("leakage_coefficient", "orifice_transition_pa", "damping_n_s_m")
-            if not math.isfinite(value) or value < 0 or (value == 0 and not allow_zero):
-                rng = "a finite float >= 0" if allow_zero else "a finite float > 0"
-                raise bad_value(f"plant.{f.name}", rng, value)
+            if f.name in ("leakage_coefficient", "orifice_transition_pa", "damping_n_s_m"):
+                check.non_negative(f"plant.{f.name}", value)
+            else:
+                check.positive(f"plant.{f.name}", value)
 
     # Derived constants of (3.6), SPEC §1.3 -------------------------------------------------
     @property

@@ -22,8 +22,9 @@ import math
 import numba as nb
 import numpy as np
 
-from ehadata import _jit  # noqa: F401  (interleaves the loops compiled below; see ehadata._jit)
+from ehadata import compilation  # noqa: F401  (interleaves the loops compiled below; see ehadata.compilation)
 from ehadata import vecmath as vm
+from ehadata.rk4 import rk4_update
 from ehadata.faults import (FT_END, FT_KIND, FT_ONSET, FT_P0, KIND_LEAKAGE, KIND_LOE, KIND_VBIAS)
 
 # PlantParameters.vector() layout
@@ -52,11 +53,13 @@ def fault_row(t, t_active, kind, onset, end, a, b):
             a if present and kind == KIND_VBIAS else 0.0)
 
 
-@nb.njit(cache=True, inline="always", error_model="numpy")
+@nb.njit(cache=True, error_model="numpy")
 def actuator_faults(t, t_active, ft, n_faults):
     """Leakage coefficient C_t(t) (3.9), effectiveness nu(t) and valve bias zeta_u(t) [V].
 
     The sum over the first ``n_faults`` rows of the fault table ``ft`` of :func:`fault_row`.
+    For one run at a time (the lane loops sum :func:`fault_row` themselves), so compiled as a
+    function of its own rather than inlined into each caller.
     """
     ct = 0.0
     nu = 1.0
@@ -95,7 +98,7 @@ def disturbance_column(dp, lane):
             dp[7, lane], dp[8, lane], dp[9, lane], dp[10, lane])
 
 
-@nb.njit(cache=True, inline="always", error_model="numpy")
+@nb.njit(cache=True, error_model="numpy")
 def plant_rhs(x1, x2, x3, u, pv, dv, ct, nu, zeta, dist_on, f_ext, q_li):
     """Right-hand side of (3.6) for a held valve command ``u`` [V].
 
@@ -114,7 +117,7 @@ def plant_rhs(x1, x2, x3, u, pv, dv, ct, nu, zeta, dist_on, f_ext, q_li):
 def plant_rhs_given_tanh(x1, x2, x3, u, pv, dv, ct, nu, zeta, dist_on, f_ext, q_li, tanh_v):
     """:func:`plant_rhs` with the friction's ``tanh(x2 / v_s)`` (Remark 3.2, SPEC §8) given:
     the simulator's lane loops evaluate it in a loop of its own (see
-    :func:`ehadata.simulation._rk4_lanes`)."""
+    :func:`ehadata.simulation.lanes.rk4_lanes`)."""
     dx2 = -pv[PP_BM] * x2 + pv[PP_WA] * x3
     dx3 = -pv[PP_PC] * x3 - pv[PP_PB] * x2
     if dist_on:
@@ -166,14 +169,17 @@ def plant_derivatives(t, x, u, pp, dp, ft, t_active):
     return out
 
 
-@nb.njit(cache=True, inline="always", error_model="numpy")
+@nb.njit(cache=True, error_model="numpy")
 def rk4_core(h, x1, x2, x3, u, pv, dv, dist_on, c0, n0, z0, cm, nm, zm, c1, n1, z1,
              fe0, ql0, fem, qlm, fe1, ql1):
-    """One classical Runge-Kutta step of length ``h`` with the command held.
+    """One classical Runge-Kutta step (:mod:`ehadata.rk4`) of length ``h`` with the command held.
 
     ``c*, n*, z*`` are the leakage coefficient (disturbance leakage included), effectiveness
     and valve bias at the step's start, midpoint and end; ``fe*, ql*`` the :func:`forcing`
     there. The step must not straddle a fault or disturbance event (the caller splits there).
+
+    One run's step (the simulator's steps split by an event); the steps of a block of runs are
+    :func:`ehadata.simulation.lanes.rk4_lanes`. Compiled as a function of its own, not inlined.
     """
     a1, a2, a3 = plant_rhs(x1, x2, x3, u, pv, dv, c0, n0, z0, dist_on, fe0, ql0)
     b1, b2, b3 = plant_rhs(x1 + 0.5 * h * a1, x2 + 0.5 * h * a2, x3 + 0.5 * h * a3,
@@ -182,13 +188,10 @@ def rk4_core(h, x1, x2, x3, u, pv, dv, dist_on, c0, n0, z0, cm, nm, zm, c1, n1, 
                            u, pv, dv, cm, nm, zm, dist_on, fem, qlm)
     d1, d2, d3 = plant_rhs(x1 + h * k1, x2 + h * k2, x3 + h * k3, u, pv, dv,
                            c1, n1, z1, dist_on, fe1, ql1)
-    h6 = h / 6.0
-    return (x1 + h6 * (a1 + 2.0 * b1 + 2.0 * k1 + d1),
-            x2 + h6 * (a2 + 2.0 * b2 + 2.0 * k2 + d2),
-            x3 + h6 * (a3 + 2.0 * b3 + 2.0 * k3 + d3))
+    return rk4_update(x1, h, a1, b1, k1, d1), rk4_update(x2, h, a2, b2, k2, d2), rk4_update(x3, h, a3, b3, k3, d3)
 
 
-@nb.njit(cache=True, inline="always", error_model="numpy")
+@nb.njit(cache=True, error_model="numpy")
 def rk4_step(t, h, x1, x2, x3, u, pv, dv, ft, n_faults, fe0, ql0, fem, qlm, fe1, ql1):
     """:func:`rk4_core` with the fault values evaluated from the run's fault table ``ft``."""
     tm = t + 0.5 * h

@@ -19,7 +19,8 @@ from dataclasses import dataclass, field
 import numba as nb
 import numpy as np
 
-from ehadata import _jit  # noqa: F401  (interleaves the loops compiled below; see ehadata._jit)
+from ehadata import validation as check
+from ehadata import compilation  # noqa: F401  (interleaves the loops compiled below; see ehadata.compilation)
 from ehadata.errors import ConfigError, bad_value
 
 REF_ZERO, REF_SINE, REF_SMOOTH_COSINE, REF_MULTISTEP = 0, 1, 2, 3
@@ -60,20 +61,12 @@ class Reference:
     omega_rad_s: float = 10.0
 
     def __post_init__(self) -> None:
-        if self.kind not in REFERENCE_KINDS:
-            raise bad_value("reference.kind", f"one of {', '.join(REFERENCE_KINDS)}", self.kind)
+        check.choice("reference.kind", self.kind, tuple(REFERENCE_KINDS))
         for name in ("offset_m", "amplitude_m", "phase_rad"):
-            v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
-                raise bad_value(f"reference.{name}", "a finite number", v)
-        for name in ("frequency_hz",):
-            v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v < 0:
-                raise bad_value(f"reference.{name}", "a finite float >= 0", v)
+            check.real(f"reference.{name}", getattr(self, name))
+        check.non_negative("reference.frequency_hz", self.frequency_hz)
         for name in ("tau_s", "hold_s", "omega_rad_s"):
-            v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v <= 0:
-                raise bad_value(f"reference.{name}", "a finite float > 0", v)
+            check.positive(f"reference.{name}", getattr(self, name))
         if self.kind == "multistep":
             if not 1 <= len(self.levels_m) <= MAX_LEVELS:
                 raise bad_value("reference.levels_m", f"a list of 1 to {MAX_LEVELS} levels", list(self.levels_m))

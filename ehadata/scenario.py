@@ -23,13 +23,13 @@ Errors name the field as a dotted path, the allowed values and the value given.
 
 from __future__ import annotations
 
-import math
 import sys
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
+from ehadata import validation as check
 from ehadata.controllers import CONTROLLERS, Controller, OpenLoop
 from ehadata.disturbances import Disturbance, disturbance_from_config
 from ehadata.errors import ConfigError, bad_value
@@ -117,18 +117,6 @@ class Scenario:
         return dict(self.source)
 
 
-def _num(where, value, *, low=None, high=None, low_open=False, integer=False):
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or (integer and not isinstance(value, int)):
-        raise bad_value(where, "an integer" if integer else "a number", value)
-    if not math.isfinite(value):
-        raise bad_value(where, "a finite number", value)
-    if (low is not None and (value <= low if low_open else value < low)) or (high is not None and value > high):
-        lb = "(" if low_open else "["
-        raise bad_value(where, f"{'an integer' if integer else 'a float'} in {lb}{low}, {high if high is not None else 'inf'}]",
-                        value)
-    return value
-
-
 def scenario_from_dict(d: dict, *, source: str = "<dict>") -> Scenario:
     """Validate a scenario table and build the :class:`Scenario`.
 
@@ -144,10 +132,8 @@ def scenario_from_dict(d: dict, *, source: str = "<dict>") -> Scenario:
             raise ConfigError(f"{key} is not a scenario field; allowed: {', '.join(TOP_LEVEL)}")
     if "duration_s" not in d:
         raise ConfigError("duration_s is required: a float in (0, 3600]")
-    duration = float(_num("duration_s", d["duration_s"], low=0.0, high=3600.0, low_open=True))
-    name = d.get("controller")
-    if name not in CONTROLLERS:
-        raise bad_value("controller", f"one of {', '.join(CONTROLLERS)}", name)
+    duration = check.real("duration_s", d["duration_s"], low=0.0, high=3600.0, low_open=True)
+    name = check.choice("controller", d.get("controller"), tuple(CONTROLLERS))
     cls = CONTROLLERS[name]
     if cls is OpenLoop:
         if "reference" in d:
@@ -162,11 +148,11 @@ def scenario_from_dict(d: dict, *, source: str = "<dict>") -> Scenario:
         if not isinstance(gains, dict):
             raise bad_value("gains", "a table", gains)
         controller = cls.from_options(gains)
-    ts = float(_num("sample_time_s", d.get("sample_time_s", cls.default_sample_time_s), low=1e-6,
-                    high=min(0.1, duration)))
-    h = float(_num("plant_step_s", d.get("plant_step_s", min(DEFAULT_PLANT_STEP_S, ts)), low=1e-7, high=ts))
-    h_leak = float(_num("leakage_plant_step_s", d.get("leakage_plant_step_s", min(DEFAULT_LEAKAGE_PLANT_STEP_S, h)),
-                        low=1e-7, high=h))
+    ts = check.real("sample_time_s", d.get("sample_time_s", cls.default_sample_time_s), low=1e-6,
+                    high=min(0.1, duration))
+    h = check.real("plant_step_s", d.get("plant_step_s", min(DEFAULT_PLANT_STEP_S, ts)), low=1e-7, high=ts)
+    h_leak = check.real("leakage_plant_step_s", d.get("leakage_plant_step_s", min(DEFAULT_LEAKAGE_PLANT_STEP_S, h)),
+                        low=1e-7, high=h)
     for step_field, step in (("plant_step_s", h), ("leakage_plant_step_s", h_leak)):
         ratio = ts / step
         if abs(ratio - round(ratio)) > 1e-9 * ratio:
@@ -200,7 +186,7 @@ def scenario_from_dict(d: dict, *, source: str = "<dict>") -> Scenario:
         for key in initial:
             if key not in keys:
                 raise ConfigError(f"initial_state.{key} is not a state; allowed: {', '.join(keys)}")
-        initial = tuple(float(_num(f"initial_state.{k}", initial.get(k, 0.0))) for k in keys)
+        initial = tuple(check.real(f"initial_state.{k}", initial.get(k, 0.0)) for k in keys)
     return Scenario(
         duration_s=duration,
         controller=controller,
@@ -209,11 +195,11 @@ def scenario_from_dict(d: dict, *, source: str = "<dict>") -> Scenario:
         sensors=sensors_from_config(d.get("sensors", "ideal")),
         reference=reference,
         faults=faults,
-        seed=int(_num("seed", d.get("seed", 0), low=0, high=2**63 - 1, integer=True)),
+        seed=check.integer("seed", d.get("seed", 0), low=0, high=2**63 - 1),
         sample_time_s=ts,
         plant_step_s=h,
         leakage_plant_step_s=h_leak,
-        u_max_v=float(_num("u_max_v", d.get("u_max_v", 10.0), low=0.0, high=100.0, low_open=True)),
+        u_max_v=check.real("u_max_v", d.get("u_max_v", 10.0), low=0.0, high=100.0, low_open=True),
         initial=initial,
         source=dict(d),
     )

@@ -9,12 +9,11 @@ position resolution 0.005 mm (Table 3.1), and for velocity and pressure a 16-bit
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, fields
 
 import numpy as np
 
-from ehadata.errors import bad_value
+from ehadata import validation as check
 from ehadata.presets import from_preset_or_table
 
 _DAQ_LEVELS = 2.0**16
@@ -41,9 +40,7 @@ class SensorModel:
 
     def __post_init__(self) -> None:
         for f in fields(self):
-            v = getattr(self, f.name)
-            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v < 0:
-                raise bad_value(f"sensors.{f.name}", "a finite float >= 0", v)
+            check.non_negative(f"sensors.{f.name}", getattr(self, f.name))
 
     @property
     def is_ideal(self) -> bool:

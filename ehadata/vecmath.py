@@ -52,7 +52,7 @@ from llvmlite import ir
 from numba.core import types
 from numba.core.extending import intrinsic
 
-from ehadata import _jit  # noqa: F401  (interleaves the loops compiled below; see ehadata._jit)
+from ehadata import compilation  # noqa: F401  (interleaves the loops compiled below; see ehadata.compilation)
 
 __all__ = ["float_bits", "bits_float", "exp", "tanh", "signed_pow_two_thirds", "log", "cos_2pi", "sin_2pi"]
 

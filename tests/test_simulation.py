@@ -98,7 +98,7 @@ def test_divergent_run_is_marked_and_does_not_poison_its_batch():
 def test_runs_are_simulated_in_cost_order_and_returned_in_batch_order():
     """Runs that cost alike share blocks (leakage first, by onset; then actuator faults apart); the result
     keeps the batch order, divergence included."""
-    from ehadata.simulation import _schedule
+    from ehadata.simulation.driver import schedule
 
     def ol(voltage, faults=()):
         return scenario_from_dict({"duration_s": 0.5, "controller": "open-loop", "disturbance": "ideal",
@@ -111,7 +111,7 @@ def test_runs_are_simulated_in_cost_order_and_returned_in_batch_order():
              ol(sine),
              ol(sine, [dict(leak, onset_s=0.1)]),
              ol(sine, [{"kind": "valve_bias", "bias_v": 0.02, "onset_s": 0.2}])]
-    assert list(_schedule(batch)) == [3, 1, 0, 2, 4]
+    assert list(schedule(batch)) == [3, 1, 0, 2, 4]
     res = simulate(batch)
     assert list(res.status) == [1, 0, 0, 0, 0] and res.divergence_reason[0] == "position"
     assert 0.0 < res.diverged_at_s[0] < 0.5 and np.all(np.isnan(res.diverged_at_s[1:]))
@@ -123,9 +123,9 @@ def test_runs_are_simulated_in_cost_order_and_returned_in_batch_order():
 
 
 def test_large_record_arrays_are_zeroed_writable_and_shaped():
-    from ehadata.simulation import _record_array
+    from ehadata.simulation.records import record_array
     for shape, dtype in (((3, 5), np.float64), ((64, 30000, 3), np.float64), ((64, 30000, 6), np.int8)):
-        a = _record_array(shape, dtype)
+        a = record_array(shape, dtype)
         assert a.shape == shape and a.dtype == dtype and a.flags.c_contiguous and a.flags.writeable
         assert not a.any()
         a[-1, ...] = 1
@@ -254,15 +254,15 @@ def test_every_example_scenario_loads_and_runs(path):
 
 
 def test_flat_view_is_the_flat_reshape_sharing_memory():
-    """The simulator's ``_flat_view``: the array's elements in C order, writes reaching the
+    """The simulator's ``flat_view``: the array's elements in C order, writes reaching the
     original, and the original kept alive by the view alone."""
     import numba as nb
 
-    from ehadata.simulation import _flat_view
+    from ehadata.simulation.lanes import flat_view
 
     @nb.njit
     def flat_and_write(a):
-        v = _flat_view(a)
+        v = flat_view(a)
         v[5] = -1.0
         return v
 

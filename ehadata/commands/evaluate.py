@@ -8,7 +8,7 @@ import math
 
 def add_parser(subparsers) -> None:
     """Register ``evaluate``."""
-    from ehadata.diagnosers import DIAGNOSERS
+    from ehadata.commands.diagnoser_names import DIAGNOSER_NAMES
 
     p = subparsers.add_parser(
         "evaluate", help="evaluate one diagnoser on a dataset (held-out detection, false alarms, isolation)",
@@ -16,7 +16,7 @@ def add_parser(subparsers) -> None:
                     "and report detection delay, false alarms, missed detections and isolation on the "
                     "validation and test splits.")
     p.add_argument("file", metavar="FILE", help="dataset file (.h5)")
-    p.add_argument("--diagnoser", required=True, metavar="NAME", help=f"one of {', '.join(DIAGNOSERS)}")
+    p.add_argument("--diagnoser", required=True, metavar="NAME", help=f"one of {', '.join(DIAGNOSER_NAMES)}")
     g = p.add_mutually_exclusive_group()
     g.add_argument("--threshold", type=float, metavar="X", help="fixed alarm threshold")
     g.add_argument("--far", type=float, metavar="F", help="target false-alarm rate on calibration runs (0, 1)")

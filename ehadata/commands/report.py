@@ -13,12 +13,12 @@ import argparse
 
 def add_parser(subparsers) -> None:
     """Register ``report``."""
-    from ehadata.diagnosers import DEFAULT_REPORT
+    from ehadata.commands.diagnoser_names import DEFAULT_REPORT_NAMES
 
     p = subparsers.add_parser("report", help="HTML report comparing every applicable diagnoser",
                               description="Evaluate the diagnosers that apply to the file and write one "
                                           "self-contained HTML page (plots embedded). Default diagnosers: "
-                                          f"{', '.join(DEFAULT_REPORT)}; 'stored' needs a signal name and 'ukf' "
+                                          f"{', '.join(DEFAULT_REPORT_NAMES)}; 'stored' needs a signal name and 'ukf' "
                                           "is left out for time (the same model and test as 'ekf' at about "
                                           "twice its cost), so that the report on the quickstart file takes "
                                           "about a minute. Add them with --diagnosers.")

@@ -7,13 +7,13 @@ import argparse
 
 def add_parser(subparsers) -> None:
     """Register ``roc``."""
-    from ehadata.diagnosers import DIAGNOSERS
+    from ehadata.commands.diagnoser_names import DIAGNOSER_NAMES
 
     p = subparsers.add_parser("roc", help="ROC curves and AUCs of several diagnosers on held-out runs",
                               description="Fit each diagnoser on the training split and compute per-run and "
                                           "per-sample ROC curves on the validation and test splits.")
     p.add_argument("file", metavar="FILE", help="dataset file (.h5)")
-    p.add_argument("--diagnosers", required=True, metavar="A,B,...", help=f"comma-separated, from {', '.join(DIAGNOSERS)}")
+    p.add_argument("--diagnosers", required=True, metavar="A,B,...", help=f"comma-separated, from {', '.join(DIAGNOSER_NAMES)}")
     p.add_argument("--plot", metavar="PNG", help="write the per-run ROC plot")
     p.add_argument("--csv", metavar="FILE", help="write the curves as CSV")
     p.set_defaults(func=run)

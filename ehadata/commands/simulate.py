@@ -14,9 +14,6 @@ from pathlib import Path
 
 import numpy as np
 
-from ehadata.scenario import load_scenario
-from ehadata.simulation import simulate
-
 
 def add_parser(subparsers: argparse._SubParsersAction) -> None:
     """Register the ``simulate`` sub-command."""
@@ -31,6 +28,9 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Simulate, summarise, optionally write the CSV; exit status 0, or 1 if the run diverged."""
+    from ehadata.scenario import load_scenario      # here, not at import: --help compiles nothing
+    from ehadata.simulation import simulate
+
     sc = load_scenario(args.scenario)
     t0 = time.process_time()
     res = simulate(sc, record_interval_s=args.record_interval)

@@ -57,8 +57,8 @@ from typing import ClassVar
 import numba as nb
 import numpy as np
 
-from ehadata import _jit  # noqa: F401  (interleaves the loops compiled below; see ehadata._jit)
-from ehadata.errors import ConfigError, bad_value
+from ehadata import compilation  # noqa: F401  (interleaves the loops compiled below; see ehadata.compilation)
+from ehadata.errors import ConfigError
 from ehadata.params import PlantParameters
 from ehadata.result import SignalSpec
 
@@ -74,17 +74,48 @@ LANE_KERNEL_SIGNATURE = nb.types.void(nb.types.float64, _BLOCK, _BLOCK, _VEC, _B
 LANE_KERNEL_TYPE = nb.types.FunctionType(LANE_KERNEL_SIGNATURE)
 
 
+def compiled(dispatcher, signature, *, only: bool = False) -> nb.core.registry.CPUDispatcher:
+    """``dispatcher`` compiled for ``signature`` (loaded from numba's disk cache when it is there).
+
+    Every compiled function of ehadata is compiled on first use, none at import, so that a run
+    compiles only what its controller needs (:mod:`ehadata.simulation.compiled`). With
+    ``only``, the dispatcher compiles nothing else afterwards: a function that takes kernels as
+    :data:`KERNEL_TYPE` arguments then runs its one compiled loop for every controller (numba
+    converts a kernel to the function type) instead of compiling a copy per kernel.
+    """
+    if signature.args not in dispatcher.overloads:
+        dispatcher.compile(signature)
+    if only:
+        dispatcher.disable_compile()
+    return dispatcher
+
+
 def compiled_kernel(cls) -> nb.core.registry.CPUDispatcher:
     """The controller class's kernel, compiled for :data:`KERNEL_SIGNATURE` (cached on disk)."""
     kernel = cls.kernel
     if not isinstance(kernel, nb.core.registry.CPUDispatcher):
         raise TypeError(f"{cls.__name__}.kernel must be a numba.njit function; got {type(kernel).__name__}")
-    if KERNEL_SIGNATURE.args not in kernel.overloads:
-        kernel.compile(KERNEL_SIGNATURE)
-    return kernel
+    return compiled(kernel, KERNEL_SIGNATURE)
 
 
-@nb.njit(LANE_KERNEL_SIGNATURE, cache=True)
+def compiled_lane_kernel(cls) -> nb.core.registry.CPUDispatcher | None:
+    """The controller class's lane kernel compiled for :data:`LANE_KERNEL_SIGNATURE`, or None."""
+    kernel = cls.lane_kernel
+    if kernel is None:
+        return None
+    if not isinstance(kernel, nb.core.registry.CPUDispatcher):
+        raise TypeError(f"{cls.__name__}.lane_kernel must be a numba.njit function; got {type(kernel).__name__}")
+    return compiled(kernel, LANE_KERNEL_SIGNATURE)
+
+
+@nb.njit(cache=True)
+def no_kernel(t, y, ref, x_true, u_prev, params, state, log):
+    """Stands in for the scalar kernel when the simulator calls the lane kernel (it never calls
+    this), so that the scalar kernel is compiled only for the runs that use it."""
+    return 0.0
+
+
+@nb.njit(cache=True)
 def no_lane_kernel(t, y, ref, u_prev, params, state, log, u):
     """Stands in for the lane kernel of a controller that has none (the simulator then calls
     the scalar kernel run by run and never this)."""
@@ -101,18 +132,6 @@ def on_one_column(lane_kernel, t, y, ref, u_prev, params, state, log):
     return u[0]
 
 
-def compiled_lane_kernel(cls) -> nb.core.registry.CPUDispatcher | None:
-    """The controller class's lane kernel compiled for :data:`LANE_KERNEL_SIGNATURE`, or None."""
-    kernel = cls.lane_kernel
-    if kernel is None:
-        return None
-    if not isinstance(kernel, nb.core.registry.CPUDispatcher):
-        raise TypeError(f"{cls.__name__}.lane_kernel must be a numba.njit function; got {type(kernel).__name__}")
-    if LANE_KERNEL_SIGNATURE.args not in kernel.overloads:
-        kernel.compile(LANE_KERNEL_SIGNATURE)
-    return kernel
-
-
 @dataclass(frozen=True, kw_only=True)
 class Controller(ABC):
     """Base class of every controller; subclasses are frozen dataclasses of gains.
@@ -121,6 +140,10 @@ class Controller(ABC):
     ----------------
     name : str
         The scenario name (``"ch4-proposed"``).
+    family : str
+        The family whose compiled kernels the controller uses (``"ch4"``, ``"ch5"``,
+        ``"ch6"``, ``"open-loop"``; empty for a user-written controller): the simulator
+        compiles a family's kernels on its first run (:mod:`ehadata.simulation.compiled`).
     signals : tuple of SignalSpec
         What the kernel writes into ``log``, in order.
     state_names : tuple of str
@@ -132,6 +155,7 @@ class Controller(ABC):
     """
 
     name: ClassVar[str] = ""
+    family: ClassVar[str] = ""
     signals: ClassVar[tuple[SignalSpec, ...]] = ()
     state_names: ClassVar[tuple[str, ...]] = ()
     default_sample_time_s: ClassVar[float] = 2e-4
@@ -163,8 +187,8 @@ class Controller(ABC):
         n = new_state.shape[0]
         log = np.zeros((n, len(self.signals)))
         u_prev = np.array(np.broadcast_to(np.asarray(u_prev, dtype=np.float64), (n,)))
-        u = _step_batch(compiled_kernel(type(self)), float(t), y, ref, x_true, u_prev,
-                        params, new_state, log)
+        u = compiled(_step_batch, _STEP_BATCH_SIGNATURE, only=True)(compiled_kernel(type(self)), float(t), y, ref, x_true,
+                                                         u_prev, params, new_state, log)
         return u, log, new_state
 
     @classmethod
@@ -180,27 +204,13 @@ class Controller(ABC):
 
 
 _MAT = nb.types.float64[:, ::1]
+_STEP_BATCH_SIGNATURE = nb.types.float64[::1](KERNEL_TYPE, nb.types.float64, _MAT, _MAT, _MAT, _VEC, _MAT, _MAT, _MAT)
 
 
-@nb.njit(nb.types.float64[::1](KERNEL_TYPE, nb.types.float64, _MAT, _MAT, _MAT, _VEC, _MAT, _MAT, _MAT),
-         cache=True)
+@nb.njit(cache=True)
 def _step_batch(kernel, t, y, ref, x_true, u_prev, params, state, log):
     n = state.shape[0]
     u = np.empty(n)
     for r in range(n):
         u[r] = kernel(t, y[r], ref[r], x_true[r], u_prev[r], params[r], state[r], log[r])
     return u
-
-
-def positive(where: str, value) -> float:
-    """Check a gain is a finite positive number."""
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not np.isfinite(value) or value <= 0:
-        raise bad_value(where, "a finite float > 0", value)
-    return float(value)
-
-
-def non_negative(where: str, value) -> float:
-    """Check a gain is a finite number >= 0."""
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not np.isfinite(value) or value < 0:
-        raise bad_value(where, "a finite float >= 0", value)
-    return float(value)

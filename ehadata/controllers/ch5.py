@@ -101,8 +101,9 @@ from typing import ClassVar
 import numba as nb
 import numpy as np
 
-from ehadata import _jit  # noqa: F401  (interleaves the loops compiled below; see ehadata._jit)
-from ehadata.controllers.base import Controller, non_negative, positive
+from ehadata import compilation  # noqa: F401  (interleaves the loops compiled below; see ehadata.compilation)
+from ehadata import validation as check
+from ehadata.controllers.base import Controller
 from ehadata.errors import bad_value
 from ehadata.observers.ndo import (RLS_SIZE, adaptive_loe_step, g3, ndo1_step, ndo2_step,
                                    rls_loe_update)
@@ -173,6 +174,30 @@ def _bounds(t, p):
     s = math.sin(p[P_YW] * t + p[P_YPH])
     a = p[P_YA]
     return p[P_YU0] + a * c, p[P_YL0] + a * c, -a * p[P_YW] * s
+
+
+@nb.njit(cache=True, inline="always")
+def _log_sample(t, p, s, log, phi1_hat, phi2_hat, nu_dec, nu_adaptive, rho, z1, z3, alpha3, theta):
+    """The bias residual (docs/model.md §5.2: phi2_hat minus its mean over [t0, t1)) and the
+    sample's log (layout ``L_*``)."""
+    if p[P_BIAS_T0] <= t < p[P_BIAS_T1]:
+        s[S_BSUM] += phi2_hat
+        s[S_BN] += 1.0
+        s[S_BMEAN] = s[S_BSUM] / s[S_BN]
+    bias = phi2_hat - s[S_BMEAN] if t >= p[P_BIAS_T1] else 0.0
+    log[L_PHI1] = phi1_hat
+    log[L_PHI2] = phi2_hat
+    log[L_BIAS] = bias
+    log[L_NU] = nu_dec
+    log[L_NUA] = nu_adaptive
+    log[L_RHO] = rho
+    log[L_ALARM] = s[S_ALARM]
+    log[L_MODE] = s[S_MODE]
+    log[L_VIOL] = s[S_VIOL]
+    log[L_Z1] = z1
+    log[L_Z3] = z3
+    log[L_A3] = alpha3
+    log[L_THETA] = theta
 
 
 @nb.njit(cache=True)
@@ -315,31 +340,12 @@ def _ch5_kernel(t, y, ref, x_true, u_prev, p, s, log):
     s[S_NUMP] = nu_model
     s[S_K] += 1.0
 
-    # -- bias residual (SPEC §5.2): phi2_hat minus its mean over [t0, t1)
-    if p[P_BIAS_T0] <= t < p[P_BIAS_T1]:
-        s[S_BSUM] += phi2_hat
-        s[S_BN] += 1.0
-        s[S_BMEAN] = s[S_BSUM] / s[S_BN]
-    bias = phi2_hat - s[S_BMEAN] if t >= p[P_BIAS_T1] else 0.0
-
-    log[L_PHI1] = phi1_hat
-    log[L_PHI2] = phi2_hat
-    log[L_BIAS] = bias
-    log[L_NU] = nu_dec
-    log[L_NUA] = nu_adaptive
-    log[L_RHO] = rho
-    log[L_ALARM] = s[S_ALARM]
-    log[L_MODE] = s[S_MODE]
-    log[L_VIOL] = s[S_VIOL]
-    log[L_Z1] = z1
-    log[L_Z3] = z3
-    log[L_A3] = alpha3
-    log[L_THETA] = theta
+    _log_sample(t, p, s, log, phi1_hat, phi2_hat, nu_dec, nu_adaptive, rho, z1, z3, alpha3, theta)
     return u
 
 
 @dataclass(frozen=True, kw_only=True)
-class _Ch5Base(Controller):
+class Ch5Controller(Controller):
     """Gains shared by the chapter-5 controllers (thesis §5.4.1 simulation values).
 
     Attributes
@@ -421,6 +427,7 @@ class _Ch5Base(Controller):
     reconfiguration: str = "adaptive-5.32"
     disturbance_observers: bool = True
 
+    family: ClassVar[str] = "ch5"
     signals: ClassVar[tuple[SignalSpec, ...]] = SIGNALS
     state_names: ClassVar[tuple[str, ...]] = STATE_NAMES
     default_sample_time_s: ClassVar[float] = 1e-4
@@ -431,33 +438,23 @@ class _Ch5Base(Controller):
     def __post_init__(self) -> None:
         for name in ("k1_per_s", "k2_per_s", "k3_per_s", "o1_s", "o2_s", "l1_per_s", "l2_per_s",
                      "bound_frequency_hz", "loe_window_s", "upper_bound_offset_m"):
-            positive(f"gains.{name}", getattr(self, name))
+            check.positive(f"gains.{name}", getattr(self, name))
         for name in ("gamma1_per_s", "bound_amplitude_m", "adaptation_gain", "sigma_decay_b0_per_s",
                      "sigma1", "sigma1_decay_per_s", "loe_threshold", "loe_dwell_s", "loe_arm_s",
                      "loe_ridge", "bias_reference_start_s"):
-            non_negative(f"gains.{name}", getattr(self, name))
+            check.non_negative(f"gains.{name}", getattr(self, name))
         for name in ("lower_bound_offset_m", "bound_phase_rad"):
-            v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
-                raise bad_value(f"gains.{name}", "a finite number", v)
+            check.real(f"gains.{name}", getattr(self, name))
         if self.lower_bound_offset_m + self.bound_amplitude_m >= self.upper_bound_offset_m - self.bound_amplitude_m:
             raise bad_value("gains.lower_bound_offset_m",
                             f"a float below upper_bound_offset_m - 2 bound_amplitude_m = "
                             f"{self.upper_bound_offset_m - 2 * self.bound_amplitude_m}", self.lower_bound_offset_m)
-        if not isinstance(self.disturbance_observers, bool):
-            raise bad_value("gains.disturbance_observers", "true or false", self.disturbance_observers)
-        if isinstance(self.normalised_estimate, bool) is False:
-            raise bad_value("gains.normalised_estimate", "true or false", self.normalised_estimate)
-        r = self.reconfigure_at_s
-        if isinstance(r, bool) or not isinstance(r, (int, float)) or math.isnan(r) or r < 0:
-            raise bad_value("gains.reconfigure_at_s", "a float >= 0 (inf = never)", r)
-        n = self.nu_min
-        if isinstance(n, bool) or not isinstance(n, (int, float)) or not 0.0 < n <= 1.0:
-            raise bad_value("gains.nu_min", "a float in (0, 1]", n)
-        if self.decision not in DECISIONS:
-            raise bad_value("gains.decision", f"one of {', '.join(DECISIONS)}", self.decision)
-        if self.reconfiguration not in RECONFIGURATIONS:
-            raise bad_value("gains.reconfiguration", f"one of {', '.join(RECONFIGURATIONS)}", self.reconfiguration)
+        check.boolean("gains.disturbance_observers", self.disturbance_observers)
+        check.boolean("gains.normalised_estimate", self.normalised_estimate)
+        check.non_negative("gains.reconfigure_at_s", self.reconfigure_at_s, finite=False)
+        check.real("gains.nu_min", self.nu_min, low=0.0, high=1.0, low_open=True)
+        check.choice("gains.decision", self.decision, tuple(DECISIONS))
+        check.choice("gains.reconfiguration", self.reconfiguration, tuple(RECONFIGURATIONS))
         if not self.bias_reference_end_s > self.bias_reference_start_s:
             raise bad_value("gains.bias_reference_end_s",
                             f"a float > bias_reference_start_s = {self.bias_reference_start_s}",
@@ -498,14 +495,14 @@ class _Ch5Base(Controller):
 
 
 @dataclass(frozen=True, kw_only=True)
-class Ch5Proposed(_Ch5Base):
+class Ch5Proposed(Ch5Controller):
     """BLF-CFC + two NDOs + RLS LOE estimate, decision and ``nu_hat g3`` reconfiguration."""
 
     name: ClassVar[str] = "ch5-proposed"
 
 
 @dataclass(frozen=True, kw_only=True)
-class Ch5ProposedAsPrinted(_Ch5Base):
+class Ch5ProposedAsPrinted(Ch5Controller):
     """BLF-CFC + two NDOs; decision (5.43) on 1/theta_hat, then the reconfigurable law (5.32)-(5.33)."""
 
     name: ClassVar[str] = "ch5-proposed-as-printed"
@@ -517,7 +514,7 @@ class Ch5ProposedAsPrinted(_Ch5Base):
 
 
 @dataclass(frozen=True, kw_only=True)
-class Ch5C1(_Ch5Base):
+class Ch5C1(Ch5Controller):
     """C1 (5.45): BLF backstepping with the two NDOs, no command filter, no LOE compensation."""
 
     name: ClassVar[str] = "ch5-c1"
@@ -526,7 +523,7 @@ class Ch5C1(_Ch5Base):
 
 
 @dataclass(frozen=True, kw_only=True)
-class Ch5C2(_Ch5Base):
+class Ch5C2(Ch5Controller):
     """C2: BLF-CFC without the NDOs, always the reconfigurable law (5.32)-(5.33) (thesis §5.4.1)."""
 
     name: ClassVar[str] = "ch5-c2"

@@ -42,9 +42,9 @@ from typing import ClassVar
 import numba as nb
 import numpy as np
 
-from ehadata import _jit  # noqa: F401  (interleaves the loops compiled below; see ehadata._jit)
-from ehadata.controllers.base import LANE_KERNEL_SIGNATURE, Controller, on_one_column, positive
-from ehadata.errors import bad_value
+from ehadata import compilation  # noqa: F401  (interleaves the loops compiled below; see ehadata.compilation)
+from ehadata import validation as check
+from ehadata.controllers.base import Controller, on_one_column
 from ehadata.observers.eso import (ES_PHI1, ES_PHI2, N_ESO_P, N_ESO_S, EsoGains, eso_initial_state, eso_lanes,
                                    eso_parameters, valve_gain)
 from ehadata.observers.nuio import (N_NUIO_P, N_NUIO_S, N_NUIO_W, NO_ALARM, NO_X1, NO_X2, NO_X3, NUIO_LANES,
@@ -121,7 +121,7 @@ W_ADVANCE, W_X3WB = 0, 1
 N_W = 2
 
 
-@nb.njit(LANE_KERNEL_SIGNATURE, cache=True, error_model="numpy")
+@nb.njit(cache=True, error_model="numpy")
 def _ch6_lanes(t, y, ref, u_prev, p, s, log, u):
     """The chapter-6 law of every lane (column) of a block: NUIO bank, ESOs, reconfiguration, DSC.
 
@@ -201,7 +201,7 @@ def _ch6_kernel(t, y, ref, x_true, u_prev, p, s, log):
 
 
 @dataclass(frozen=True, kw_only=True)
-class _Ch6Base(Controller):
+class Ch6Controller(Controller):
     """Gains of the chapter-6 family (thesis §6.5.1), the ESOs and the NUIO bank.
 
     Attributes
@@ -279,6 +279,7 @@ class _Ch6Base(Controller):
     reconfigure_requires_healthy_velocity: bool = False
     valve_gain_pressure: str = "measured"
 
+    family: ClassVar[str] = "ch6"
     signals: ClassVar[tuple[SignalSpec, ...]] = SIGNALS
     state_names: ClassVar[tuple[str, ...]] = (
         ("kappa1", "kappa2", "kappa3", "n", "reconfigured", "eso_x2", "eso_phi1", "eso_x3", "eso_phi2")
@@ -292,15 +293,12 @@ class _Ch6Base(Controller):
 
     def __post_init__(self) -> None:
         for name in ("lambda1_per_s", "lambda2_per_s", "lambda3_per_s", "tau1_s", "tau2_s", "tau3_s"):
-            positive(f"gains.{name}", getattr(self, name))
-        if self.state_source not in ("measured", "nuio"):
-            raise bad_value("gains.state_source", "'measured' or 'nuio'", self.state_source)
-        if self.valve_gain_pressure not in VALVE_GAIN_PRESSURES:
-            raise bad_value("gains.valve_gain_pressure", "'measured', 'nuio' or 'zero'", self.valve_gain_pressure)
+            check.positive(f"gains.{name}", getattr(self, name))
+        check.choice("gains.state_source", self.state_source, ("measured", "nuio"))
+        check.choice("gains.valve_gain_pressure", self.valve_gain_pressure, VALVE_GAIN_PRESSURES)
         for name in ("compensate_position_inputs", "compensate_velocity_inputs", "latch_reconfiguration",
                      "reconfigure_requires_healthy_velocity"):
-            if not isinstance(getattr(self, name), bool):
-                raise bad_value(f"gains.{name}", "true or false", getattr(self, name))
+            check.boolean(f"gains.{name}", getattr(self, name))
         self.eso_gains()
         self.bank()
 
@@ -343,14 +341,14 @@ class _Ch6Base(Controller):
 
 
 @dataclass(frozen=True, kw_only=True)
-class Ch6Proposed(_Ch6Base):
+class Ch6Proposed(Ch6Controller):
     """DSC + two ESOs + NUIO-based position reconfiguration, the chapter-6 "proposed" FTC."""
 
     name: ClassVar[str] = "ch6-proposed"
 
 
 @dataclass(frozen=True, kw_only=True)
-class Ch6Dseso(_Ch6Base):
+class Ch6Dseso(Ch6Controller):
     """Baseline DSESO: the proposed law without NUIO (x₁r = y₁); the bank only monitors."""
 
     name: ClassVar[str] = "ch6-dseso"
@@ -358,7 +356,7 @@ class Ch6Dseso(_Ch6Base):
 
 
 @dataclass(frozen=True, kw_only=True)
-class Ch6Dsnuio(_Ch6Base):
+class Ch6Dsnuio(Ch6Controller):
     """Baseline DSNUIO: the proposed law without ESOs (φ̂₁ = φ̂₂ = 0); the ESOs only monitor."""
 
     name: ClassVar[str] = "ch6-dsnuio"

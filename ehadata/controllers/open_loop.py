@@ -18,7 +18,8 @@ from typing import ClassVar
 import numba as nb
 import numpy as np
 
-from ehadata import _jit  # noqa: F401  (interleaves the loops compiled below; see ehadata._jit)
+from ehadata import compilation  # noqa: F401  (interleaves the loops compiled below; see ehadata.compilation)
+from ehadata import validation as check
 from ehadata.controllers.base import Controller
 from ehadata.errors import ConfigError, bad_value
 
@@ -57,6 +58,7 @@ class OpenLoop(Controller):
     profile: dict = field(default_factory=lambda: {"kind": "constant", "value_v": 0.0})
 
     name: ClassVar[str] = "open-loop"
+    family: ClassVar[str] = "open-loop"
     state_names: ClassVar[tuple[str, ...]] = ("sample_index",)
     default_sample_time_s: ClassVar[float] = 2e-4
     kernel = staticmethod(_open_loop_kernel)
@@ -65,9 +67,7 @@ class OpenLoop(Controller):
         p = self.profile
         if not isinstance(p, dict):
             raise bad_value("valve_voltage", "a table with a kind", p)
-        kind = p.get("kind")
-        if kind not in KINDS:
-            raise bad_value("valve_voltage.kind", f"one of {', '.join(KINDS)}", kind)
+        kind = check.choice("valve_voltage.kind", p.get("kind"), tuple(KINDS))
         for key in p:
             if key != "kind" and key not in _FIELDS[kind]:
                 raise ConfigError(f"valve_voltage.{key} is not a field of a {kind} profile; allowed: "
@@ -92,11 +92,7 @@ class OpenLoop(Controller):
         else:
             for key in _FIELDS[kind]:
                 if key in p:
-                    val = p[key]
-                    if isinstance(val, bool) or not isinstance(val, (int, float)) or not math.isfinite(val):
-                        raise bad_value(f"valve_voltage.{key}", "a finite number", val)
-            if kind == "sine" and p["frequency_hz"] < 0:
-                raise bad_value("valve_voltage.frequency_hz", "a float >= 0", p["frequency_hz"])
+                    check.real(f"valve_voltage.{key}", p[key], low=0.0 if key == "frequency_hz" else None)
 
     def parameters(self, nominal, sample_time_s) -> np.ndarray:
         p = self.profile

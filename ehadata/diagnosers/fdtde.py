@@ -9,7 +9,7 @@ term changes sign with ``P_L`` (SPEC §5.1).
 * :class:`FdtdeStored` uses the residual the in-loop controller logged
   (``tde_residual_m_s3``), as it is;
 * :class:`FdtdeReplay` recomputes it offline from the stored measurements and commands
-  with the very step function of the controller (:func:`ehadata.controllers.ch4.front_end`),
+  with the very step function of the controller (:func:`ehadata.observers.tde.front_end`),
   at the file's recording interval ``T``, with any SOED gains and nominal model. On a file
   recorded at the controller rate with the in-loop gains it reproduces the stored residual
   (the inputs are the same numbers, so the difference is only the float32 rounding of a
@@ -46,12 +46,12 @@ import math
 import numba as nb
 import numpy as np
 
-from ehadata import _jit  # noqa: F401  (interleaves the loops compiled below; see ehadata._jit)
-from ehadata.controllers.ch4 import C_ARM, C_MU, N_COMMON_S, S_CHI0, S_X3_PREV, _Ch4Base, front_end
-from ehadata.controllers.ch4 import Ch4Proposed
+from ehadata import compilation  # noqa: F401  (interleaves the loops compiled below; see ehadata.compilation)
+from ehadata.controllers import Ch4Controller
 from ehadata.diagnosers.base import Diagnoser
 from ehadata.diagnosers.runs import Runs
 from ehadata.errors import bad_value
+from ehadata.observers.tde import C_ARM, C_MU, N_FRONT_END_S, S_CHI0, S_X3_PREV, TdeFrontEnd, front_end
 from ehadata.params import PlantParameters
 
 RESIDUAL = "tde_residual_m_s3"
@@ -159,7 +159,7 @@ def _replay(params, y0, ypos, ypres, u, out):
     is vectorised across them); ``out`` gets delta_hat, NaN from a run's first missing sample."""
     n_runs, n_t = ypos.shape
     p = np.ascontiguousarray(params.T)
-    s = np.zeros((N_COMMON_S, n_runs))
+    s = np.zeros((N_FRONT_END_S, n_runs))
     y = np.zeros((3, n_runs))
     log = np.zeros((4, n_runs))
     psi1 = np.empty(n_runs)
@@ -227,7 +227,7 @@ class FdtdeReplay(Diagnoser):
             ctrl = sc.controller
             L = self.soed_lipschitz_m_s3
             n = self.soed_substeps
-            if isinstance(ctrl, _Ch4Base):
+            if isinstance(ctrl, Ch4Controller):
                 L = ctrl.soed_lipschitz_m_s3 if L is None else L
                 n = ctrl.soed_substeps if n is None else n
             L = 100.0 if L is None else L
@@ -236,8 +236,8 @@ class FdtdeReplay(Diagnoser):
                 raise bad_value("fdtde-replay.soed_lipschitz_m_s3", "a finite float > 0", L)
             if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or not 1 <= n <= 1000:
                 raise bad_value("fdtde-replay.soed_substeps", "an integer in [1, 1000]", n)
-            gains = Ch4Proposed(soed_lipschitz_m_s3=float(L), soed_substeps=int(n))
-            p = gains._common(self.plant if self.plant is not None else sc.plant, ts)
+            gains = TdeFrontEnd(soed_lipschitz_m_s3=float(L), soed_substeps=int(n))
+            p = gains.parameters(self.plant if self.plant is not None else sc.plant, ts)
             p[C_MU] = np.inf          # the in-loop alarm is not used here
             p[C_ARM] = np.inf
             rows.append(p)

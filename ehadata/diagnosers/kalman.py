@@ -60,7 +60,7 @@ import numba as nb
 import numpy as np
 from filterpy.kalman import ExtendedKalmanFilter, MerweScaledSigmaPoints, UnscentedKalmanFilter
 
-from ehadata import _jit  # noqa: F401  (interleaves the loops compiled below; see ehadata._jit)
+from ehadata import compilation  # noqa: F401  (interleaves the loops compiled below; see ehadata.compilation)
 from ehadata.diagnosers.base import Diagnoser, hold
 from ehadata.diagnosers.runs import Runs
 from ehadata.errors import NotApplicableError, bad_value

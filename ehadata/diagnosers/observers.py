@@ -47,9 +47,8 @@ import math
 import numba as nb
 import numpy as np
 
-from ehadata import _jit  # noqa: F401  (interleaves the loops compiled below; see ehadata._jit)
-from ehadata.controllers.ch5 import _Ch5Base
-from ehadata.controllers.ch6 import _Ch6Base
+from ehadata import compilation  # noqa: F401  (interleaves the loops compiled below; see ehadata.compilation)
+from ehadata.controllers import Ch5Controller, Ch6Controller
 from ehadata.diagnosers.base import Diagnoser
 from ehadata.diagnosers.runs import HEALTHY, Runs
 from ehadata.errors import bad_value
@@ -190,7 +189,7 @@ class NuioReplay(Diagnoser):
     def bank(self, scenario) -> NuioBank:
         """The bank of one run: the in-loop configuration with this diagnoser's overrides."""
         ctrl = scenario.controller
-        base = ctrl.bank() if isinstance(ctrl, _Ch6Base) else NuioBank()
+        base = ctrl.bank() if isinstance(ctrl, Ch6Controller) else NuioBank()
         over = {"design": self.design, "dwell_s": self.bank_dwell_s, "release_fraction": self.release_fraction,
                 "substeps": self.substeps, "compensate_position_inputs": self.compensate_position_inputs}
         over = {k: v for k, v in over.items() if v is not None}
@@ -312,7 +311,7 @@ class EsoReplay(_HealthyScaled):
     def gains(self, scenario) -> EsoGains:
         """The ESO gains of one run: in-loop values with this diagnoser's overrides."""
         ctrl = scenario.controller
-        base = ctrl.eso_gains() if isinstance(ctrl, _Ch6Base) else EsoGains()
+        base = ctrl.eso_gains() if isinstance(ctrl, Ch6Controller) else EsoGains()
         over = {k: getattr(self, k) for k in ("r1", "r2", "r3", "r4", "bandwidth1_per_s", "bandwidth2_per_s")
                 if getattr(self, k) is not None}
         return dataclasses.replace(base, **over)
@@ -430,7 +429,7 @@ class NdoReplay(_HealthyScaled):
 
     def _settings(self, scenario) -> tuple[float, float, float, float, float]:
         ctrl = scenario.controller
-        ch5 = isinstance(ctrl, _Ch5Base)
+        ch5 = isinstance(ctrl, Ch5Controller)
 
         def pick(own, attr, default):
             if own is not None:

@@ -37,7 +37,8 @@ from dataclasses import dataclass
 import numba as nb
 import numpy as np
 
-from ehadata import _jit  # noqa: F401  (interleaves the loops compiled below; see ehadata._jit)
+from ehadata import compilation  # noqa: F401  (interleaves the loops compiled below; see ehadata.compilation)
+from ehadata import validation as check
 from ehadata.errors import bad_value
 from ehadata.params import PlantParameters
 
@@ -73,9 +74,7 @@ class EsoGains:
 
     def __post_init__(self) -> None:
         for name in ("r1", "r2", "r3", "r4", "bandwidth1_per_s", "bandwidth2_per_s"):
-            v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v <= 0:
-                raise bad_value(f"eso.{name}", "a finite float > 0", v)
+            check.positive(f"eso.{name}", getattr(self, name))
 
 
 def eso_parameters(gains: EsoGains, nominal: PlantParameters, sample_time_s: float) -> np.ndarray:

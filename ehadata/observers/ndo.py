@@ -32,7 +32,7 @@ import math
 import numba as nb
 import numpy as np
 
-from ehadata import _jit  # noqa: F401  (interleaves the loops compiled below; see ehadata._jit)
+from ehadata import compilation  # noqa: F401  (interleaves the loops compiled below; see ehadata.compilation)
 
 
 @nb.njit(cache=True, inline="always")

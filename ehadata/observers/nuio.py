@@ -54,7 +54,8 @@ from dataclasses import dataclass, field
 import numba as nb
 import numpy as np
 
-from ehadata import _jit  # noqa: F401  (interleaves the loops compiled below; see ehadata._jit)
+from ehadata import compilation  # noqa: F401  (interleaves the loops compiled below; see ehadata.compilation)
+from ehadata import validation as check
 from ehadata.errors import bad_value
 from ehadata.observers.nuio_gains import SENSORS, STATE_SCALE, NuioGains, default_gains, scaled_model
 from ehadata.params import PlantParameters
@@ -146,21 +147,19 @@ class NuioBank:
     compensate_velocity_inputs: bool = False
 
     def __post_init__(self) -> None:
-        if self.design not in NUIO_DESIGNS:
-            raise bad_value("nuio_design", "'printed', 'decoupled' or 'mixed'", self.design)
+        check.choice("nuio_design", self.design, tuple(NUIO_DESIGNS))
         for key, g in dict(self.gains).items():
             if key not in SENSORS or not isinstance(g, NuioGains) or g.sensor != key:
                 raise bad_value(f"nuio gains[{key!r}]", "NuioGains of that sensor", g)
-        for name, low in (("thresholds_si", 0.0), ("isolation_thresholds", 0.0)):
+        for name in ("thresholds_si", "isolation_thresholds"):
             v = getattr(self, name)
-            if len(v) != 3 or not all(isinstance(x, (int, float)) and math.isfinite(x) and x > low for x in v):
+            if len(v) != 3:
                 raise bad_value(name, "3 finite floats > 0", v)
-        if not (math.isfinite(self.dwell_s) and self.dwell_s >= 0):
-            raise bad_value("nuio_dwell_s", "a finite float >= 0", self.dwell_s)
-        if not 0.0 <= self.release_fraction <= 1.0:
-            raise bad_value("nuio_release_fraction", "a float in [0, 1]", self.release_fraction)
-        if isinstance(self.substeps, bool) or not isinstance(self.substeps, int) or not 1 <= self.substeps <= 100:
-            raise bad_value("nuio_substeps", "an integer in [1, 100]", self.substeps)
+            for i, x in enumerate(v):
+                check.positive(f"{name}[{i}]", x)
+        check.non_negative("nuio_dwell_s", self.dwell_s)
+        check.real("nuio_release_fraction", self.release_fraction, low=0.0, high=1.0)
+        check.integer("nuio_substeps", self.substeps, low=1, high=100)
 
     def resolved_gains(self) -> dict[str, NuioGains]:
         """Gains per sensor: ``gains`` where given, else the ``design`` set."""
@@ -276,7 +275,8 @@ def _observer_lanes(p, o, c, m, n_sub, i, w, in0, in1, in2):
     Within one RK4 step the valve term w_b'(ξ̂₃, u) u is replaced by its first-order Taylor
     expansion about the step's initial ξ̂₃ (one square root per step instead of four). Over
     a step ξ̂₃ moves by ≲ 1e-3 of the head P_s ∓ ξ̂₃, so the neglected second-order term is
-    ≲ 1e-7 of w_b' u, below RK4's own truncation error at T_s = 1e-4 s.
+    ≲ 1e-7 of w_b' u, below RK4's own truncation error at T_s = 1e-4 s. The step sums the
+    two middle slopes first, ``k1 + 2 (k2 + k3) + k4`` (see :mod:`ehadata.rk4`).
 
     The loops run over the lanes innermost (substeps outside). The parameter block is first
     copied to the workspace (row by row), so that the RK4 and output loops read and write

@@ -24,13 +24,13 @@ cvxpy is imported only when an LMI is solved (``pip install 'ehadata[lmi]'``).
 
 from __future__ import annotations
 
-import math
 import warnings
 from dataclasses import dataclass
 from typing import Iterable
 
 import numpy as np
 
+from ehadata import validation as check
 from ehadata.errors import ConfigError, EhadataError, bad_value
 from ehadata.observers.nuio_gains import (
     DECOUPLING_SETS,
@@ -238,8 +238,7 @@ def thesis_lmi_is_feasible(sensor: str, *, sigma: float | None = None,
     """
     model = scaled_model(plant, sensor=sensor)
     sigma = np.linalg.norm(model.A_g, 2) + model.sigma_n if sigma is None else float(sigma)
-    if not (math.isfinite(sigma) and sigma > 0):
-        raise bad_value("sigma", "a finite float > 0 (s^-1)", sigma)
+    check.positive("sigma", sigma)
     cp = _import_cvxpy()
     S = model.S
     R1, R2 = decoupling_projectors(S, E_SETS[("theta",)])
@@ -353,15 +352,8 @@ def design_nuio(sensor: str, decay_rate: float, *, decoupled: str | Iterable[str
         cvxpy is not installed.
     """
     sensor_index(sensor)
-    try:
-        valid = math.isfinite(float(decay_rate)) and float(decay_rate) >= 0
-    except (TypeError, ValueError):
-        valid = False
-    if not valid:
-        raise bad_value("decay_rate", "a finite float >= 0 (s^-1)", decay_rate)
-    decay_rate = float(decay_rate)
-    if form not in ("A", "B"):
-        raise bad_value("form", "'A' or 'B'", form)
+    decay_rate = check.non_negative("decay_rate", decay_rate)
+    check.choice("form", form, ("A", "B"))
     names = decoupling_names(MAXIMAL_DECOUPLING[sensor] if decoupled is None else decoupled)
     model = scaled_model(plant, sensor=sensor, u_max_v=u_max_v, p_max_pa=p_max_pa)
     S, E = model.S, model.E_sets[names]

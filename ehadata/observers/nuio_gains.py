@@ -29,6 +29,7 @@ from typing import Iterable, Mapping
 
 import numpy as np
 
+from ehadata import validation as check
 from ehadata.errors import ConfigError, bad_value
 from ehadata.params import PlantParameters
 
@@ -69,8 +70,7 @@ def _frozen(array: np.ndarray) -> np.ndarray:
 
 def sensor_index(sensor: str) -> int:
     """Return the thesis index i ∈ {1, 2, 3} of a sensor name."""
-    if sensor not in SENSORS:
-        raise bad_value("sensor", "one of 'position', 'velocity', 'pressure'", sensor)
+    check.choice("sensor", sensor, SENSORS)
     return SENSORS.index(sensor) + 1
 
 
@@ -208,14 +208,11 @@ def scaled_model(plant: PlantParameters | None = None, *, sensor: str, u_max_v: 
     """
     plant = PlantParameters() if plant is None else plant
     S = output_matrix(sensor)
-    if not (math.isfinite(u_max_v) and u_max_v > 0):
-        raise bad_value("u_max_v", "a finite float > 0 (V)", u_max_v)
+    check.positive("u_max_v", u_max_v)
     p_s = float(plant.supply_pressure_pa)
-    if not (math.isfinite(p_max_pa) and 0 <= p_max_pa < p_s):
-        raise bad_value("p_max_pa", f"a float in [0, {p_s:g}) Pa (below the supply pressure)",
-                        p_max_pa)
-    if not math.isfinite(fault_rate_per_s):
-        raise bad_value("fault_rate_per_s", "a finite float (s^-1)", fault_rate_per_s)
+    check.real("p_max_pa", p_max_pa, low=0.0, high=p_s, high_open=True,
+               allowed=f"a float in [0, {p_s:g}) Pa (below the supply pressure)")
+    check.real("fault_rate_per_s", fault_rate_per_s)
     hydraulic = 4.0 * plant.bulk_modulus_pa / plant.control_volume_m3     # 4β_e/V_c
     p_a = hydraulic * plant.valve_gain                                     # (3.6)
     a3_si = np.array([
@@ -295,8 +292,7 @@ class NuioGains:
         if eigenvalues.shape != (4,):
             raise bad_value("eigenvalues", "an array of shape (4,)", eigenvalues.shape)
         object.__setattr__(self, "eigenvalues", _frozen(np.sort_complex(eigenvalues)))
-        if not (math.isfinite(self.decay_rate) and self.decay_rate >= 0):
-            raise bad_value("decay_rate", "a finite float >= 0 (s^-1)", self.decay_rate)
+        check.non_negative("decay_rate", self.decay_rate)
         tol = GAIN_IDENTITY_TOL * (1.0 + np.abs(self.R).max())
         consistency = np.abs(self.H - (np.eye(4) - self.R @ S)).max()
         if consistency > tol:
@@ -394,6 +390,7 @@ def default_gains(design: str = "printed") -> dict[str, NuioGains]:
     -------
     dict of str to NuioGains
     """
+    check.choice("design", design, ("printed", "decoupled"))
     if design == "printed":
         gains = {}
         for sensor in SENSORS:
@@ -404,17 +401,15 @@ def default_gains(design: str = "printed") -> dict[str, NuioGains]:
                                    "printed", _PRINTED_DECAY[sensor], None,
                                    "transcribed from thesis §6.5.1")
         return gains
-    if design == "decoupled":
-        names = MAXIMAL_DECOUPLING["position"]
-        S = output_matrix("position")
-        R1, _ = decoupling_projectors(S, E_SETS[names])
-        gains = {"position": _gains("position", np.eye(4) - R1 @ S, np.zeros((4, 3)), R1, names,
-                                    "dead-reckoning", 0.0, None, "closed form (K = 0)")}
-        for sensor in ("velocity", "pressure"):
-            R = np.array(_DECOUPLED_R[sensor], float)
-            gains[sensor] = _gains(sensor, np.eye(4) - R @ output_matrix(sensor),
-                                   np.array(_DECOUPLED_K[sensor], float), R,
-                                   MAXIMAL_DECOUPLING[sensor], "decoupled", _DECOUPLED_DECAY,
-                                   "CLARABEL", "optimal")
-        return gains
-    raise bad_value("design", "'printed' or 'decoupled'", design)
+    names = MAXIMAL_DECOUPLING["position"]
+    S = output_matrix("position")
+    R1, _ = decoupling_projectors(S, E_SETS[names])
+    gains = {"position": _gains("position", np.eye(4) - R1 @ S, np.zeros((4, 3)), R1, names,
+                                "dead-reckoning", 0.0, None, "closed form (K = 0)")}
+    for sensor in ("velocity", "pressure"):
+        R = np.array(_DECOUPLED_R[sensor], float)
+        gains[sensor] = _gains(sensor, np.eye(4) - R @ output_matrix(sensor),
+                               np.array(_DECOUPLED_K[sensor], float), R,
+                               MAXIMAL_DECOUPLING[sensor], "decoupled", _DECOUPLED_DECAY,
+                               "CLARABEL", "optimal")
+    return gains

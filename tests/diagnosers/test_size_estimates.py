@@ -69,9 +69,9 @@ def test_rls_loss_of_effectiveness_estimate():
 
 
 def test_size_quantities_are_truth_signals_and_others_refuse(small_runs):
-    from ehadata.simulation import _truth_specs
+    from ehadata.simulation import TRUTH_SPECS
 
-    truth = {s.name for s in _truth_specs()}
+    truth = {s.name for s in TRUTH_SPECS}
     for name, cls in DIAGNOSERS.items():
         assert set(cls.size_quantities) <= truth, name
     with pytest.raises(NotApplicableError, match="does not estimate a fault size"):
