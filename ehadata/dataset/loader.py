@@ -22,8 +22,11 @@ first fault; NaN when healthy or not applicable), ``seed``, ``status`` (0 ok, 1 
 ``fault_alpha_per_s``, ``fault_onset_s``, ``fault_end_s``. ``datasets/README.md`` lists them
 with units.
 
-The file must be complete (see :mod:`ehadata.dataset.validate`). For labelled arrays with
-named dimensions, ``xarray.open_dataset(path, engine="h5netcdf")`` reads the same file.
+The file must be complete, of schema version 2 and undamaged: opening refuses a file whose
+variables read another file's bytes and verifies the metadata digest (see
+:func:`ehadata.dataset.validate.header_problems`); chunk checksums are verified by HDF5 as
+signals are read. For labelled arrays with named dimensions and the labels as coordinates,
+``xarray.open_dataset(path)`` (netcdf4 or h5netcdf engine) reads the same file.
 """
 
 from __future__ import annotations
@@ -35,8 +38,10 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from ehadata.dataset.schema import (LABELS, RESERVED, SCHEMA, SCHEMA_VERSION, TIME_DIM, decode_strings,
-                                    open_file, spec_from_dataset)
+from ehadata.dataset.integrity import DIGEST_ATTRIBUTE
+from ehadata.dataset.schema import (LABELS, SCALE_ATTRIBUTES, TIME_DIM, decode_strings, open_file, signal_names,
+                                    spec_from_dataset, text)
+from ehadata.dataset.validate import DAMAGE, header_problems
 from ehadata.errors import DatasetError
 from ehadata.result import SignalSpec, SimulationResult
 
@@ -116,20 +121,19 @@ class Dataset:
             raise DatasetError(f"{self.path} is not a readable HDF5 file ({exc})") from None
         f = self._file
         try:
-            if f.attrs.get("schema") != SCHEMA or f.attrs.get("schema_version") != SCHEMA_VERSION:
-                raise DatasetError(f"{self.path} is not an {SCHEMA} file of schema version {SCHEMA_VERSION}")
-            if f.attrs.get("complete") != 1:
-                raise DatasetError(f"{self.path} is incomplete; see: ehadata validate {self.path}")
-            self.attrs = {k: (v.decode() if isinstance(v, bytes) else v) for k, v in f.attrs.items()
-                          if k not in ("DIMENSION_LIST", "REFERENCE_LIST")}
+            problems = header_problems(f)
+            if problems:
+                more = f" (and {len(problems) - 1} more)" if len(problems) > 1 else ""
+                raise DatasetError(f"{self.path}: {problems[0]}{more}; see: ehadata validate {self.path}")
+            self.attrs = {k: (text(v) if isinstance(v, bytes) else v) for k, v in f.attrs.items()
+                          if k not in SCALE_ATTRIBUTES and k != DIGEST_ATTRIBUTE}
             self.labels = {}
             for c in LABELS:
                 values = f[c.name][()]
                 self.labels[c.name] = decode_strings(values) if c.kind == "str" else values
             self.time_s = f[TIME_DIM][()]
-            self.specs = {name: spec_from_dataset(f[name]) for name in f
-                          if name not in RESERVED and not f[name].is_scale}
-        except (OSError, KeyError, ValueError, RuntimeError) as exc:  # damaged metadata
+            self.specs = {name: spec_from_dataset(f[name]) for name in signal_names(f)}
+        except DAMAGE as exc:  # damaged metadata
             f.close()
             raise DatasetError(f"{self.path} cannot be read ({exc}); see: ehadata validate {self.path}") from None
         except BaseException:

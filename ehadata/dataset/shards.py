@@ -8,8 +8,10 @@ generator never damages a published one.
 
 A shard holds the ``run`` indices, the ``time`` grid, every stored signal (same dtype,
 chunking and filters as the final file, so that merging copies compressed chunks as they
-are), the label columns, and the attributes ``schema``, ``kind = "shard"``,
-``campaign_sha256``, ``versions`` and, last, ``complete = 1``.
+are), the label columns (strings as netCDF-4 strings), and the attributes ``schema``,
+``schema_version``, ``kind = "shard"``, ``campaign_sha256``, ``versions``, ``date_created``
+(the UTC day it was simulated, see :func:`~ehadata.dataset.schema.creation_date`) and, last,
+``metadata_sha256`` and ``complete = 1`` (:mod:`ehadata.dataset.integrity`).
 """
 
 from __future__ import annotations
@@ -21,9 +23,11 @@ from pathlib import Path
 import numpy as np
 
 from ehadata.campaign import RunPlan
+from ehadata.dataset.integrity import metadata_problems, storage_problems, write_digest
 from ehadata.dataset.labels import run_labels
-from ehadata.dataset.schema import (LABELS, RESERVED, SCHEMA, SCHEMA_VERSION, create_signal, encode_strings,
-                                    filters, open_file, signal_dtype, spec_to_attr, versions)
+from ehadata.dataset.schema import (LABELS, RESERVED, SCHEMA, SCHEMA_VERSION, create_signal, create_strings,
+                                    creation_date, filters, open_file, set_text, signal_dtype, spec_to_attr,
+                                    text, versions)
 from ehadata.errors import DatasetError
 from ehadata.result import SimulationResult
 
@@ -65,11 +69,12 @@ def build_shard(result: SimulationResult, plans: Sequence[RunPlan], *, fingerpri
     """
     f = open_file(f"shard-{plans[0].index}", "w", driver="core", backing_store=False)
     try:
-        f.attrs["schema"] = SCHEMA
+        set_text(f, "schema", SCHEMA)
         f.attrs["schema_version"] = np.int32(SCHEMA_VERSION)
-        f.attrs["kind"] = SHARD_KIND
-        f.attrs["campaign_sha256"] = fingerprint
-        f.attrs["versions"] = versions()
+        set_text(f, "kind", SHARD_KIND)
+        set_text(f, "campaign_sha256", fingerprint)
+        set_text(f, "versions", versions())
+        set_text(f, "date_created", creation_date())
         f.create_dataset("run", data=np.array([p.index for p in plans], dtype=np.int64))
         f.create_dataset("time", data=np.asarray(result.time_s, dtype=np.float64))
         for name, spec in result.specs.items():
@@ -81,13 +86,15 @@ def build_shard(result: SimulationResult, plans: Sequence[RunPlan], *, fingerpri
             data = np.asarray(result.signals[name])
             dset = create_signal(f, spec, data.shape, signal_dtype(data, dtype))
             dset[...] = data.astype(dset.dtype)
-            dset.attrs["spec"] = spec_to_attr(spec)
+            set_text(dset, "spec", spec_to_attr(spec))
         labels = run_labels(plans, result)
         for column in LABELS:
             values = labels[column.name]
             if column.kind == "str":
-                values = encode_strings(values.ravel()).reshape(values.shape)
-            f.create_dataset(column.name, data=values, chunks=values.shape, **filters())
+                create_strings(f, column.name, values)
+            else:
+                f.create_dataset(column.name, data=values, chunks=values.shape, **filters())
+        write_digest(f)
         f.attrs["complete"] = np.int8(1)
         f.flush()
         return f.id.get_file_image()
@@ -120,33 +127,44 @@ def fsync_directory(directory: Path) -> None:
 def check_shard(path: Path, *, fingerprint: str, runs: Sequence[int]) -> list[str]:
     """Problems of a published shard (empty if it is sound and holds ``runs`` of this campaign).
 
-    Every dataset is read in full, which verifies the Fletcher-32 checksums.
+    Links and storage outside the file are refused before anything is read; then the metadata
+    digest is verified and every dataset read in full, which verifies the Fletcher-32 checksums.
     """
     try:
         f = open_file(path, "r")
     except OSError as exc:
         return [f"{path.name}: not a readable HDF5 file ({exc})"]
     with f:
-        attrs = f.attrs
-        if attrs.get("schema") != SCHEMA or attrs.get("kind") != SHARD_KIND:
-            return [f"{path.name}: not an {SCHEMA} shard"]
-        if attrs.get("campaign_sha256") != fingerprint:
-            return [f"{path.name}: belongs to another campaign (campaign_sha256 differs)"]
-        if attrs.get("complete") != 1:
-            return [f"{path.name}: incomplete (no complete = 1 attribute)"]
-        if "run" not in f or list(f["run"][()]) != list(runs):
-            return [f"{path.name}: holds other runs than {runs[0]}..{runs[-1]}"]
         try:
-            for name in f:
-                f[name][()]
+            return [f"{path.name}: {p}" for p in _shard_problems(f, fingerprint, runs)]
+        except (OSError, KeyError, ValueError, RuntimeError, TypeError) as exc:
+            return [f"{path.name}: damaged ({str(exc).splitlines()[0] if str(exc) else type(exc).__name__})"]
+
+
+def _shard_problems(f, fingerprint: str, runs: Sequence[int]) -> list[str]:
+    foreign = storage_problems(f)
+    if foreign:
+        return foreign
+    attrs = f.attrs
+    if text(attrs.get("schema", "")) != SCHEMA or text(attrs.get("kind", "")) != SHARD_KIND:
+        return [f"not an {SCHEMA} shard"]
+    if attrs.get("schema_version") != SCHEMA_VERSION:
+        return [f"of schema version {attrs.get('schema_version')!r}, not {SCHEMA_VERSION}"]
+    if text(attrs.get("campaign_sha256", "")) != fingerprint:
+        return ["belongs to another campaign (campaign_sha256 differs)"]
+    if attrs.get("complete") != 1:
+        return ["incomplete (no complete = 1 attribute)"]
+    damage = metadata_problems(f)
+    if damage:
+        return damage
+    if "run" not in f or list(f["run"][()]) != list(runs):
+        return [f"holds other runs than {runs[0]}..{runs[-1]}"]
+    for name in f:
+        try:
+            f[name][()]
         except OSError as exc:
-            return [f"{path.name}: dataset {name!r} cannot be read ({exc})"]
+            return [f"dataset {name!r} cannot be read ({exc})"]
     return []
 
 
-def shard_string_lengths(f) -> dict[str, int]:
-    """Byte length of every string label column of an open shard."""
-    return {c.name: f[c.name].dtype.itemsize for c in LABELS if c.kind == "str"}
-
-
-__all__ = ["build_shard", "publish_shard", "check_shard", "shard_name", "shard_string_lengths"]
+__all__ = ["build_shard", "publish_shard", "check_shard", "shard_name"]

@@ -1,10 +1,15 @@
-"""Check a dataset file: schema, completeness, labels, statuses and checksums.
+"""Check a dataset file: storage, schema, completeness, metadata digest, labels, statuses, checksums.
 
 :func:`validate_dataset` returns the list of problems found (empty when the file is sound).
-It reads every chunk of every variable, so that HDF5 verifies each Fletcher-32 checksum,
-and compares the runs with the campaign stored in the file: the run count of every class and
-split, and every run's seed. A path that does not exist yet but whose generation was
-interrupted (``OUT.h5.parts`` or ``OUT.h5.tmp`` beside it) is reported as incomplete.
+:func:`header_problems` is its first part, which :func:`ehadata.open_dataset` runs too: a file
+that reads another file's bytes is refused before anything is read, then the schema, its
+version, ``complete = 1`` and the metadata digest (:mod:`ehadata.dataset.integrity`) are
+checked. A file of schema version 1 (fixed-length strings, ``onset_s`` of the first fault) is
+not read: the message says how to regenerate it. Then every chunk of every variable is read,
+so that HDF5 verifies each Fletcher-32 checksum, and the runs are compared with the campaign
+stored in the file: the run count of every class and split, and every run's seed. A path that
+does not exist yet but whose generation was interrupted (``OUT.h5.parts`` or ``OUT.h5.tmp``
+beside it) is reported as incomplete.
 """
 
 from __future__ import annotations
@@ -16,20 +21,22 @@ from pathlib import Path
 import numpy as np
 
 from ehadata.campaign import SPLIT_NAMES, campaign_from_text, noise_seed
-from ehadata.dataset.schema import (FAULT_DIM, FILE_ATTRIBUTES, LABELS, RESERVED, RUN_DIM, SCHEMA,
-                                    SCHEMA_VERSION, STATUS_MISSING, TIME_DIM, channel_dim,
-                                    decode_strings, open_file)
+from ehadata.dataset.integrity import DIGEST_ATTRIBUTE, metadata_problems, storage_problems
+from ehadata.dataset.schema import (CONVENTIONS, FAULT_DIM, FILE_ATTRIBUTES, LABELS, RUN_DIM, SCHEMA,
+                                    SCHEMA_VERSION, STATUS_MISSING, TIME_DIM, channel_dim, channel_names,
+                                    decode_strings, open_file, signal_names, text)
 from ehadata.errors import ConfigError, DatasetError
 from ehadata.result import SIGNAL_GROUPS
 
 #: Stop listing problems after this many.
 MAX_PROBLEMS = 20
 #: What h5py raises when a file's metadata is damaged.
-DAMAGE = (OSError, KeyError, ValueError, RuntimeError)
-
-
-def _text(value) -> str:
-    return value.decode("utf-8") if isinstance(value, bytes) else str(value)
+DAMAGE = (OSError, KeyError, ValueError, RuntimeError, TypeError)
+#: Root attributes that only ehadata writes: a file with some of them but a wrong ``schema`` is damaged.
+MARKERS = ("schema", "schema_version", "campaign_sha256", "campaign_toml", DIGEST_ATTRIBUTE)
+VERSION_1 = ("schema version 1, an earlier ehadata format (fixed-length strings, which netCDF-C cannot "
+             "read; onset_s of the first fault) that this ehadata does not read: regenerate it from its "
+             "campaign (the root attribute campaign_toml) with: ehadata generate CAMPAIGN -o NEW.h5")
 
 
 def _dims(dset) -> list[str]:
@@ -54,16 +61,18 @@ def _check_attributes(f, problems: list[str]) -> None:
     for key in FILE_ATTRIBUTES:
         if key not in attrs:
             problems.append(f"root attribute {key!r} is missing")
+    if "Conventions" in attrs and text(attrs["Conventions"]) != CONVENTIONS:
+        problems.append(f"Conventions must be {CONVENTIONS!r}; got {text(attrs['Conventions'])!r}")
     if "campaign_toml" in attrs and "campaign_sha256" in attrs:
-        digest = hashlib.sha256(_text(attrs["campaign_toml"]).encode("utf-8")).hexdigest()
-        if digest != _text(attrs["campaign_sha256"]):
+        digest = hashlib.sha256(text(attrs["campaign_toml"]).encode("utf-8")).hexdigest()
+        if digest != text(attrs["campaign_sha256"]):
             problems.append("campaign_sha256 does not match campaign_toml")
 
 
 def _check_campaign(f, n: int, labels: dict, problems: list[str]) -> None:
     """Class and split counts and seeds against the campaign stored in the file."""
     try:
-        campaign = campaign_from_text(_text(f.attrs["campaign_toml"]), source="campaign_toml")
+        campaign = campaign_from_text(text(f.attrs["campaign_toml"]), source="campaign_toml")
     except ConfigError as exc:
         problems.append(f"campaign_toml is not a valid campaign: {exc}")
         return
@@ -87,10 +96,8 @@ def _check_campaign(f, n: int, labels: dict, problems: list[str]) -> None:
 
 
 def _check_signals(f, n: int, n_time: int, problems: list[str]) -> None:
-    for name in f:
+    for name in signal_names(f):
         dset = f[name]
-        if name in RESERVED or dset.is_scale:
-            continue
         where = f"signal {name}"
         if dset.ndim not in (2, 3) or dset.shape[:2] != (n, n_time):
             problems.append(f"{where}: shape {dset.shape} is not (run = {n}, time = {n_time}[, channel])")
@@ -98,9 +105,11 @@ def _check_signals(f, n: int, n_time: int, problems: list[str]) -> None:
         wanted = [RUN_DIM, TIME_DIM] + ([channel_dim(name)] if dset.ndim == 3 else [])
         if _dims(dset) != wanted:
             problems.append(f"{where}: dimensions {_dims(dset)} are not {wanted}")
+        if dset.ndim == 3 and (channel_names(name) not in f or f[channel_names(name)].shape != dset.shape[2:]):
+            problems.append(f"{where}: no {channel_names(name)} variable naming its {dset.shape[2]} channels")
         if "units" not in dset.attrs:
             problems.append(f"{where}: no units attribute")
-        if _text(dset.attrs.get("group", "")) not in SIGNAL_GROUPS:
+        if text(dset.attrs.get("group", "")) not in SIGNAL_GROUPS:
             problems.append(f"{where}: group attribute must be one of {', '.join(SIGNAL_GROUPS)}")
         if dset.chunks != (1,) + dset.shape[1:]:
             problems.append(f"{where}: chunks {dset.chunks} are not one run each")
@@ -147,15 +156,53 @@ def validate_dataset(path: str | Path) -> list[str]:
         return [f"damaged: the file cannot be read ({message}); it may be a killed generation's"]
 
 
+def _read_attribute(f, key: str):
+    try:
+        return f.attrs[key]
+    except DAMAGE as exc:
+        raise DatasetError(f"damaged: the root attribute {key!r} cannot be read "
+                           f"({str(exc).splitlines()[0] if str(exc) else type(exc).__name__})") from None
+
+
+def header_problems(f) -> list[str]:
+    """Why an open file is not a finished, undamaged dataset of this schema version (empty if it is).
+
+    Checked in this order, the first failing check being the only problem returned: storage
+    outside the file, schema, schema version, ``complete = 1``, metadata digest (which may
+    name several damaged variables).
+    """
+    foreign = storage_problems(f)
+    if foreign:
+        return foreign
+    names = set(f.attrs.keys())
+    try:
+        schema = text(_read_attribute(f, "schema")) if "schema" in names else None
+        if schema != SCHEMA:
+            if len(names & set(MARKERS)) >= 2:
+                return [f"damaged: the schema attribute is {schema!r}, not {SCHEMA!r}, in a file with "
+                        f"{SCHEMA}'s attributes"]
+            return [f"not an {SCHEMA} file (its schema attribute is {schema!r})"]
+        version = _read_attribute(f, "schema_version") if "schema_version" in names else None
+        if version == 1:
+            return [VERSION_1]
+        if version != SCHEMA_VERSION:
+            return [f"schema_version must be {SCHEMA_VERSION}; got {version!r} (a newer ehadata wrote the file, "
+                    f"or it is damaged)"]
+        if "complete" not in names:
+            return ["incomplete: the file has no complete = 1 attribute (it was not finished)"]
+        complete = _read_attribute(f, "complete")
+        if complete != 1:
+            return [f"damaged: the complete attribute is {complete!r}; a finished file has complete = 1"]
+    except DatasetError as exc:
+        return [str(exc)]
+    return metadata_problems(f)
+
+
 def _validate_file(f) -> list[str]:
     """The problems of an open file (the body of :func:`validate_dataset`)."""
-    problems: list[str] = []
-    if _text(f.attrs.get("schema", "")) != SCHEMA:
-        return [f"not an {SCHEMA} file (its schema attribute is {f.attrs.get('schema')!r})"]
-    if f.attrs.get("schema_version") != SCHEMA_VERSION:
-        return [f"schema_version must be {SCHEMA_VERSION}; got {f.attrs.get('schema_version')!r}"]
-    if f.attrs.get("complete") != 1:
-        problems.append("incomplete: the file has no complete = 1 attribute (it was not finished)")
+    problems = header_problems(f)
+    if problems:
+        return problems
     _check_attributes(f, problems)
     for dim in (RUN_DIM, TIME_DIM, FAULT_DIM):
         if dim not in f or not f[dim].is_scale:
