@@ -68,6 +68,18 @@ onset_s = { dist = "normal", mean = 0.15, std = 0.05, low = 0.05, high = 0.25 }
 N_RUNS = 12
 
 
+#: 2026-01-01 00:00 UTC: every generation of these tests is dated that day (``date_created``), so
+#: that comparing files byte for byte does not depend on the day, or the midnight, a test runs.
+SOURCE_DATE_EPOCH = "1767225600"
+
+
+@pytest.fixture(scope="session", autouse=True)
+def fixed_creation_date():
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setenv("SOURCE_DATE_EPOCH", SOURCE_DATE_EPOCH)
+        yield
+
+
 def make_campaign(text: str = TINY, **replace: str):
     """The campaign of ``text`` with settings replaced (``runs_per_task="5"``)."""
     for key, value in replace.items():

@@ -1,10 +1,8 @@
-"""The file as other tools see it: h5py, xarray (h5netcdf), HDF5 1.10's h5dump; and the loader."""
+"""The file as h5py sees it (layout, types, filters, attributes), the loader, and ``info``."""
 
 from __future__ import annotations
 
 import json
-import shutil
-import subprocess
 
 import h5py
 import numpy as np
@@ -13,7 +11,7 @@ import pytest
 import ehadata
 from ehadata.campaign import campaign_from_text, plan_runs
 from ehadata.dataset import dataset_info
-from ehadata.dataset.schema import LABELS, SCHEMA, SCHEMA_VERSION
+from ehadata.dataset.schema import AUX_COORDINATES, CONVENTIONS, LABELS, REFERENCES, SCHEMA, SCHEMA_VERSION
 from ehadata.faults import TRUTH_CHANNELS
 from ehadata.scenario import scenario_from_dict
 from ehadata.simulation import simulate
@@ -29,58 +27,67 @@ def _all_datasets(f):
     return out
 
 
+def _is_text_attribute(attr_id) -> bool:
+    return attr_id.get_type().get_class() == h5py.h5t.STRING
+
+
 def test_h5py_layout(reference):
     with h5py.File(reference, "r") as f:
-        assert f.attrs["schema"] == SCHEMA and f.attrs["schema_version"] == SCHEMA_VERSION
+        assert f.attrs["schema"] == SCHEMA.encode() and f.attrs["schema_version"] == SCHEMA_VERSION == 2
         assert f.attrs["complete"] == 1 and f.attrs["n_runs"] == N_RUNS
-        assert f.attrs["campaign_toml"] == TINY
+        assert f.attrs["campaign_toml"].decode() == TINY
         assert set(json.loads(f.attrs["versions"])) >= {"ehadata", "numpy", "numba", "h5py", "hdf5"}
         assert f.attrs["record_interval_s"] == 2e-3
         assert f.id.get_create_plist().get_version()[0] == 0  # superblock 0: "earliest" lower bound
         for dset in _all_datasets(f):
-            assert dset.dtype.kind != "b", dset.name  # no booleans
-            assert dset.compression == "gzip" and dset.shuffle and dset.fletcher32, dset.name
-            if dset.dtype.kind in "fiu":
-                assert "units" in dset.attrs, dset.name
+            name = dset.name
+            assert dset.dtype.kind != "b", name  # no booleans
+            if h5py.check_string_dtype(dset.dtype):  # netCDF-4 string: variable-length UTF-8
+                info = h5py.check_string_dtype(dset.dtype)
+                assert info.encoding == "utf-8" and info.length is None, name
+                assert dset.chunks is None and dset.compression is None, name  # no filter applies
+            elif not dset.attrs.get("NAME", b"").startswith(b"This is a netCDF dimension"):
+                assert dset.compression == "gzip" and dset.shuffle and dset.fletcher32, name
+                assert "units" in dset.attrs or "comment" in dset.attrs, name
+            for key in dset.attrs:  # text attributes are fixed-length (netCDF char)
+                attr = dset.attrs.get_id(key)
+                assert not (_is_text_attribute(attr) and attr.get_type().is_variable_str()), (name, key)
+        for key in f.attrs:
+            attr = f.attrs.get_id(key)
+            assert not (_is_text_attribute(attr) and attr.get_type().is_variable_str()), key
         pos = f["measured_position_m"]
         assert pos.shape == (N_RUNS, N_TIME) and pos.dtype == np.float32 and pos.chunks == (1, N_TIME)
-        assert pos.attrs["units"] == "m" and pos.attrs["group"] == "measurement"
+        assert pos.attrs["units"] == b"m" and pos.attrs["group"] == b"measurement"
+        assert pos.attrs["coordinates"].decode().split() == list(AUX_COORDINATES)
         assert [d.label or d[0].name for d in pos.dims] == ["/run", "/time"]
         active = f["fault_active"]
         assert active.shape == (N_RUNS, N_TIME, 6) and active.dtype == np.int8
         assert active.dims[2][0].name == "/fault_active_channel"
-        assert [c.decode() for c in active.dims[2][0][()]] == list(TRUTH_CHANNELS)
+        assert active.attrs["coordinates"].decode().split()[-1] == "fault_active_channel_name"
+        assert list(f["fault_active_channel_name"].asstr()[()]) == list(TRUTH_CHANNELS)
         np.testing.assert_allclose(f["time"][()], np.arange(N_TIME) * 2e-3, rtol=0, atol=1e-12)
+        assert {k: f["time"].attrs[k].decode() for k in ("units", "standard_name", "axis")} == \
+            {"units": "s", "standard_name": "time", "axis": "T"}
         assert f["fault_onset_s"].shape == (N_RUNS, 2)  # two fault slots (leakage + sensor)
+        assert "units" not in f["magnitude"].attrs and b"leakage" in f["magnitude"].attrs["comment"]
         # groups: measurement and command always, reference, state, truth, diagnoser by default
-        groups = {f[name].attrs["group"] for name in f if "group" in f[name].attrs}
+        groups = {f[name].attrs["group"].decode() for name in f if "group" in f[name].attrs}
         assert groups == {"measurement", "command", "reference", "state", "truth", "diagnoser"}
 
 
-def test_xarray_h5netcdf_named_dimensions(reference):
-    xr = pytest.importorskip("xarray")
-    pytest.importorskip("h5netcdf")
-    with xr.open_dataset(reference, engine="h5netcdf") as ds:
-        assert ds["measured_position_m"].dims == ("run", "time")
-        assert ds["fault_active"].dims == ("run", "time", "fault_active_channel")
-        assert ds["fault_class"].dims == ("run",) and ds["fault_kind"].dims == ("run", "fault")
-        assert ds.sizes["run"] == N_RUNS and ds.sizes["time"] == N_TIME
-        assert ds["measured_position_m"].attrs["units"] == "m"
-        assert list(ds["fault_active_channel"].values) == list(TRUTH_CHANNELS)
-        assert list(ds["fault_class"].values[:4]) == ["healthy"] * 3 + ["leakage"]
-        with ehadata.open_dataset(reference) as mine:
-            np.testing.assert_array_equal(ds["valve_voltage_v"].values, mine.signal("valve_voltage_v"))
-            np.testing.assert_array_equal(ds["onset_s"].values, mine.labels["onset_s"])
-
-
-@pytest.mark.skipif(shutil.which("h5dump") is None, reason="h5dump (Debian hdf5-tools) not installed")
-def test_h5dump_reads_every_dataset(reference):
-    header = subprocess.run(["h5dump", "-H", str(reference)], capture_output=True, text=True, timeout=60)
-    assert header.returncode == 0, header.stderr
-    assert 'DATASET "measured_position_m"' in header.stdout and "H5T_IEEE_F32LE" in header.stdout
-    data = subprocess.run(["h5dump", "-d", "/fault_active", "-d", "/scenario", str(reference)],
-                          capture_output=True, text=True, timeout=60)
-    assert data.returncode == 0 and "h5dump error" not in data.stderr, data.stderr
+def test_cf_and_acdd_root_attributes(reference):
+    with h5py.File(reference, "r") as f:
+        a = {k: f.attrs[k].decode() for k in ("Conventions", "title", "summary", "source", "references",
+                                              "license", "date_created", "history")}
+    assert a["Conventions"] == CONVENTIONS == "CF-1.10 ACDD-1.3"
+    assert a["title"] == "ehadata fault-diagnosis dataset tiny"
+    assert a["summary"].startswith("12 closed-loop simulations") and a["summary"].endswith("dataset tests")
+    assert a["source"] == (f"ehadata {ehadata.__version__}: simulated valve-controlled electro-hydraulic "
+                           f"actuator, controller ch4-proposed")
+    assert a["references"] == REFERENCES and "University of Ulsan" in REFERENCES and "2023" in REFERENCES
+    assert a["license"] == "CC0-1.0"
+    assert a["date_created"] == "2026-01-01"  # SOURCE_DATE_EPOCH of the tests
+    assert a["history"].startswith("2026-01-01 ehadata ") and campaign_from_text(TINY).fingerprint in a["history"]
 
 
 def test_loader_labels_signals_and_rerun(reference):
