@@ -29,7 +29,7 @@ import ehadata
 from ehadata.campaign import Campaign, RunPlan, plan_runs
 from ehadata.dataset.merge import merge_shards, temp_path
 from ehadata.dataset.progress import Progress
-from ehadata.dataset.schema import SCHEMA, SCHEMA_VERSION, open_file
+from ehadata.dataset.schema import SCHEMA, SCHEMA_VERSION, creation_date, open_file
 from ehadata.dataset.shards import TEMP_PREFIX, check_shard, fsync_directory, publish_shard
 from ehadata.dataset.tasks import make_tasks, run_task
 from ehadata.dataset.validate import DAMAGE, validate_dataset
@@ -184,6 +184,7 @@ def generate(campaign: Campaign, output: str | Path, *, workers: int = 1, resume
     t0 = time.monotonic()
     output = Path(output)
     _check_output(output, resume)
+    creation_date()  # a bad $SOURCE_DATE_EPOCH is refused before anything runs
     if simulate is None:
         from ehadata.simulation import simulate
     plans = plan_runs(campaign)

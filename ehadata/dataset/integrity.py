@@ -52,10 +52,18 @@ def _object_digest(obj, *, values: bool) -> str:
     skip = SCALE_ATTRIBUTES + (UNDIGESTED if isinstance(obj, h5py.File) else ())
     for key in sorted(obj.attrs):
         if key not in skip:
-            _feed(h, key, obj.attrs[key])
+            try:
+                value = obj.attrs[key]
+            except (OSError, KeyError) as exc:  # HDF5's own metadata checksums
+                raise OSError(f"attribute {key!r}: {_first_line(exc)}") from None
+            _feed(h, key, value)
     if values:
         _feed(h, "values", obj[()])
     return h.hexdigest()
+
+
+def _first_line(exc: BaseException) -> str:
+    return str(exc).strip("'\"").splitlines()[0] if str(exc) else type(exc).__name__
 
 
 def _objects_digest(objects: dict[str, str]) -> str:
@@ -107,12 +115,13 @@ def metadata_problems(f: h5py.File) -> list[str]:
             now = (_object_digest(f, values=False) if name == ROOT
                    else _object_digest(f[name], values=name not in signals))
         except (OSError, ValueError, KeyError, RuntimeError, TypeError) as exc:
-            problems.append(f"damaged: {_where(name)} cannot be read ({str(exc).splitlines()[0] if str(exc) else type(exc).__name__})")
+            problems.append(f"damaged: {_where(name)} cannot be read ({_first_line(exc)})")
             continue
         if now != objects[name]:
-            what = "attributes" if name == ROOT or name in signals else "attributes or values"
-            problems.append(f"damaged: the {what} of {_where(name)} differ from those written "
-                            f"({DIGEST_ATTRIBUTE} does not match)")
+            what = ("the root attributes" if name == ROOT else
+                    f"the attributes of variable {name!r}" if name in signals else
+                    f"the attributes or values of variable {name!r}")
+            problems.append(f"damaged: {what} differ from those written ({DIGEST_ATTRIBUTE} does not match)")
     return problems
 
 
@@ -120,19 +129,27 @@ def storage_problems(f: h5py.File) -> list[str]:
     """Members of the root group that are links, or read bytes from outside the file."""
     problems = []
     for name in f:
-        link = f.get(name, getlink=True)
-        if not isinstance(link, h5py.HardLink):
-            problems.append(f"refused: {name!r} is an HDF5 {type(link).__name__} (to another object or file); "
-                            f"ehadata files hold every variable themselves")
-            continue
-        obj = f[name]
-        if not isinstance(obj, h5py.Dataset):
-            continue
-        plist = obj.id.get_create_plist()
-        if plist.get_layout() == h5py.h5d.VIRTUAL:
-            problems.append(f"refused: variable {name!r} is an HDF5 virtual dataset (its data come from "
-                            f"other files); ehadata files hold every variable themselves")
-        elif plist.get_external_count():
-            problems.append(f"refused: variable {name!r} uses HDF5 external storage (its data are bytes of "
-                            f"another file); ehadata files hold every variable themselves")
+        try:
+            problems += _foreign(f, name)
+        except (OSError, KeyError, ValueError, RuntimeError) as exc:  # HDF5's own metadata checksums
+            problems.append(f"damaged: variable {name!r} cannot be opened ({_first_line(exc)})")
     return problems
+
+
+def _foreign(f: h5py.File, name: str) -> list[str]:
+    """Why member ``name`` would read bytes from outside the file (empty if it would not)."""
+    link = f.get(name, getlink=True)
+    if not isinstance(link, h5py.HardLink):
+        return [f"refused: {name!r} is an HDF5 {type(link).__name__} (to another object or file); "
+                f"ehadata files hold every variable themselves"]
+    obj = f[name]
+    if not isinstance(obj, h5py.Dataset):
+        return []
+    plist = obj.id.get_create_plist()
+    if plist.get_layout() == h5py.h5d.VIRTUAL:
+        return [f"refused: variable {name!r} is an HDF5 virtual dataset (its data come from other files); "
+                f"ehadata files hold every variable themselves"]
+    if plist.get_external_count():
+        return [f"refused: variable {name!r} uses HDF5 external storage (its data are bytes of another "
+                f"file); ehadata files hold every variable themselves"]
+    return []

@@ -114,6 +114,7 @@ def merge_shards(paths: Sequence[Path], destination: Path, *, n_runs: int,
             out.close()
         except Exception:  # the original error is the one to report
             pass
+        del out
         raise
     out.close()
     with open(destination, "rb+") as fh:

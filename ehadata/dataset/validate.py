@@ -152,16 +152,22 @@ def validate_dataset(path: str | Path) -> list[str]:
         with f:
             return _validate_file(f)[:MAX_PROBLEMS]
     except DAMAGE as exc:  # h5py raises these on damaged metadata (a file cut by a kill)
-        message = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
-        return [f"damaged: the file cannot be read ({message}); it may be a killed generation's"]
+        return [f"damaged: the file cannot be read ({_first_line(exc)}); it may be a killed generation's"]
+
+
+def _first_line(exc: BaseException) -> str:
+    return str(exc).strip("'\"").splitlines()[0] if str(exc) else type(exc).__name__
+
+
+def _plain(value):
+    return value.item() if isinstance(value, np.generic) else value
 
 
 def _read_attribute(f, key: str):
     try:
         return f.attrs[key]
     except DAMAGE as exc:
-        raise DatasetError(f"damaged: the root attribute {key!r} cannot be read "
-                           f"({str(exc).splitlines()[0] if str(exc) else type(exc).__name__})") from None
+        raise DatasetError(f"damaged: the root attribute {key!r} cannot be read ({_first_line(exc)})") from None
 
 
 def header_problems(f) -> list[str]:
@@ -174,7 +180,10 @@ def header_problems(f) -> list[str]:
     foreign = storage_problems(f)
     if foreign:
         return foreign
-    names = set(f.attrs.keys())
+    try:
+        names = set(f.attrs.keys())
+    except DAMAGE as exc:  # HDF5's checksum of the attribute storage failed
+        return [f"damaged: the root attributes cannot be read ({_first_line(exc)})"]
     try:
         schema = text(_read_attribute(f, "schema")) if "schema" in names else None
         if schema != SCHEMA:
@@ -186,13 +195,13 @@ def header_problems(f) -> list[str]:
         if version == 1:
             return [VERSION_1]
         if version != SCHEMA_VERSION:
-            return [f"schema_version must be {SCHEMA_VERSION}; got {version!r} (a newer ehadata wrote the file, "
+            return [f"schema_version must be {SCHEMA_VERSION}; got {_plain(version)!r} (a newer ehadata wrote the file, "
                     f"or it is damaged)"]
         if "complete" not in names:
             return ["incomplete: the file has no complete = 1 attribute (it was not finished)"]
         complete = _read_attribute(f, "complete")
         if complete != 1:
-            return [f"damaged: the complete attribute is {complete!r}; a finished file has complete = 1"]
+            return [f"damaged: the complete attribute is {_plain(complete)!r}; a finished file has complete = 1"]
     except DatasetError as exc:
         return [str(exc)]
     return metadata_problems(f)
