@@ -6,6 +6,7 @@
 * :mod:`~ehadata.dataset.tasks` — batching runs into tasks, and what a worker runs;
 * :mod:`~ehadata.dataset.merge` — assembling the final file;
 * :mod:`~ehadata.dataset.generate` — the whole generation, with resume;
+* :mod:`~ehadata.dataset.integrity` — the metadata digest, refusing storage outside the file;
 * :mod:`~ehadata.dataset.validate`, :mod:`~ehadata.dataset.info` — checking and summarising;
 * :mod:`~ehadata.dataset.loader` — :func:`open_dataset` for analysers.
 """

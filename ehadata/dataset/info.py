@@ -57,6 +57,9 @@ class DatasetInfo:
     status: dict
     signals: tuple[SignalInfo, ...]
     versions: dict
+    schema_version: int
+    conventions: str
+    date_created: str
 
     def format(self) -> str:
         """The report as text."""
@@ -87,6 +90,7 @@ class DatasetInfo:
             lines.append(f"{s.name:<{name_w}}  {s.group:<11} {s.unit:<15} {str(s.shape):<20} {s.dtype:<8} "
                          f"{_size(s.stored_bytes):>10} {ratio:>6.2f}")
         lines.append("")
+        lines.append(f"schema version {self.schema_version}, {self.conventions}, created {self.date_created}")
         lines.append("versions: " + ", ".join(f"{k} {v}" for k, v in self.versions.items()))
         return "\n".join(lines)
 
@@ -129,4 +133,6 @@ def dataset_info(path: str | Path) -> DatasetInfo:
             groups=tuple(a["groups"].split(",")), classes=classes, counts=dict(counts),
             status={"ok": status.get(0, 0), "diverged": status.get(1, 0)},
             signals=tuple(signals), versions=json.loads(a["versions"]),
+            schema_version=int(a["schema_version"]), conventions=a["Conventions"],
+            date_created=a["date_created"],
         )

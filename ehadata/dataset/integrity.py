@@ -106,7 +106,8 @@ def metadata_problems(f: h5py.File) -> list[str]:
     problems = []
     for name in dict.fromkeys([ROOT, *f, *objects]):
         if name not in objects:
-            problems.append(f"{_where(name)} is not in {DIGEST_ATTRIBUTE}: it was added after the file was written")
+            problems.append(f"{_where(name)} is not in {DIGEST_ATTRIBUTE}: it was added after the file "
+                            f"was written")
             continue
         if name != ROOT and name not in f:
             problems.append(f"damaged: {_where(name)} is missing")

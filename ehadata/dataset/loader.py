@@ -15,8 +15,9 @@ The whole API, for analysers (issue 5)::
 
 Per-run labels (``ds.labels``, arrays of shape ``(n_runs,)``; strings as ``str`` objects):
 ``fault_class``, ``split``, ``component`` (none, actuator, sensor, actuator+sensor),
-``fault_kinds``, ``n_faults``, ``magnitude``, ``alpha_per_s``, ``onset_s``, ``end_s`` (of the
-first fault; NaN when healthy or not applicable), ``seed``, ``status`` (0 ok, 1 diverged),
+``fault_kinds``, ``n_faults``, ``magnitude``, ``alpha_per_s``, ``end_s`` (of the first fault),
+``onset_s`` (the earliest onset of the run's faults; all NaN when healthy or not applicable),
+``seed``, ``status`` (0 ok, 1 diverged),
 ``diverged_at_s``, ``divergence_reason``, ``controller``, ``scenario`` (JSON); and per fault
 ``(n_runs, n_fault_slots)``: ``fault_kind``, ``fault_component``, ``fault_magnitude``,
 ``fault_alpha_per_s``, ``fault_onset_s``, ``fault_end_s``. ``datasets/README.md`` lists them

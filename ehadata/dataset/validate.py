@@ -195,8 +195,8 @@ def header_problems(f) -> list[str]:
         if version == 1:
             return [VERSION_1]
         if version != SCHEMA_VERSION:
-            return [f"schema_version must be {SCHEMA_VERSION}; got {_plain(version)!r} (a newer ehadata wrote the file, "
-                    f"or it is damaged)"]
+            return [f"schema_version must be {SCHEMA_VERSION}; got {_plain(version)!r} (a newer ehadata "
+                    f"wrote the file, or it is damaged)"]
         if "complete" not in names:
             return ["incomplete: the file has no complete = 1 attribute (it was not finished)"]
         complete = _read_attribute(f, "complete")

@@ -146,3 +146,4 @@ def test_info_reports_classes_splits_and_signals(reference):
     assert sum(info.counts.values()) == N_RUNS and info.status == {"ok": N_RUNS, "diverged": 0}
     text = info.format()
     assert "leakage_and_velocity" in text and "measured_position_m" in text and "root seed 99" in text
+    assert "schema version 2, CF-1.10 ACDD-1.3, created 2026-01-01" in text

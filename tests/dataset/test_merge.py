@@ -123,5 +123,5 @@ def test_creation_date_is_today_in_utc_or_source_date_epoch(monkeypatch):
     assert creation_date() == "1970-01-01"
     for bad in ("-1", "1.5e9", "soon", "1" * 12):
         monkeypatch.setenv("SOURCE_DATE_EPOCH", bad)
-        with pytest.raises(ConfigError, match=f"SOURCE_DATE_EPOCH must be a whole number of seconds .*got '{bad}'"):
+        with pytest.raises(ConfigError, match=f"SOURCE_DATE_EPOCH must be a whole number .*got '{bad}'"):
             creation_date()
