@@ -4,15 +4,18 @@ Each sub-command lives in its own module of :mod:`ehadata.commands` and exposes
 ``add_parser(subparsers)``, which registers the sub-command and sets ``func`` (a callable
 ``func(args) -> int``) as the parser default. Errors raised on purpose by the package
 (:class:`ehadata.errors.EhadataError`, bad values) become one line on stderr and exit
-status 2, never a traceback.
+status 2, never a traceback. ``ehadata --version`` prints ``ehadata X.Y.Z`` without
+importing any sub-command (so nothing is compiled or even imported from numba).
 """
 
 from __future__ import annotations
 
 import argparse
 import importlib
+import itertools
 import sys
 
+from ehadata import __version__
 from ehadata.errors import EhadataError
 
 #: Sub-command modules, in the order ``ehadata --help`` lists them.
@@ -37,9 +40,17 @@ class _Parser(argparse.ArgumentParser):
                   if " " in self.prog else f"ehadata: error: {message}\n")
 
 
+def _root_parser() -> argparse.ArgumentParser:
+    """The top-level parser and its own options, without any sub-command."""
+    parser = _Parser(prog="ehadata", description=__doc__.splitlines()[0])
+    parser.add_argument("--version", action="version", version=f"ehadata {__version__}",
+                        help="print the package version and exit")
+    return parser
+
+
 def build_parser() -> argparse.ArgumentParser:
     """Build the ``ehadata`` parser with every available sub-command."""
-    parser = _Parser(prog="ehadata", description=__doc__.splitlines()[0])
+    parser = _root_parser()
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
     for name in COMMAND_MODULES:
         try:
@@ -54,6 +65,9 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     """Run the CLI; return the process exit status."""
+    argv = sys.argv[1:] if argv is None else list(argv)
+    if "--version" in itertools.takewhile(lambda arg: arg.startswith("-"), argv):
+        _root_parser().parse_args(["--version"])  # prints the version, exits: nothing imported
     parser = build_parser()
     args = parser.parse_args(argv)
     if not getattr(args, "func", None):
