@@ -247,7 +247,7 @@ class _Ch6Base(Controller):
         Load pressure at which w_b(x₃, u) is evaluated in (6.45) and in ESO 2 (6.17): the
         measured y₃ (literal), NUIO3's x̂₃ while the pressure alarm is on, or 0 (nominal
         w_b = p_a √P_s). A 5 bar pressure-sensor bias drives the literal DSC+ESO loop into a
-        limit cycle; "zero" does not (``ehadata/reproduce/ch6.md``).
+        limit cycle; "zero" does not (docs/reproduction.md, chapter 6).
     """
 
     lambda1_per_s: float = 50.0

@@ -65,7 +65,7 @@ def test_bias_raises_error_without_the_ndos():
     """The bias fault zeta of (5.1) needs NDO 2: without the observers (C2's structure, here with
     the nominal law so that C2's own chattering does not mask it) the error rises far more.
     (A bias realised as a large leakage, C_t0 = 2.5e-8, is not compensated by NDO 2: its
-    sqrt|P_L| flow switches at every reversal faster than L2; see ch5.md.)"""
+    sqrt|P_L| flow switches at every reversal faster than L2; see docs/reproduction.md.)"""
     leak = [{"kind": "valve_bias", "onset_s": 1.5, "bias_v": 0.02}]
     rise = {}
     for ndo in (True, False):
