@@ -99,3 +99,28 @@ def test_user_documents_cite_nothing_outside_the_repository(name):
     text = (ROOT / name).read_text(encoding="utf-8")
     assert "SPEC" not in text
     assert not re.search(r"\bissue \d|\bthe issue\b", text, re.I)
+
+
+def _load_system_figure():
+    spec = importlib.util.spec_from_file_location("system_figure", ROOT / "docs" / "tools" / "system_figure.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_system_figure_has_no_overlapping_text_and_is_svg(tmp_path):
+    import xml.etree.ElementTree as ET
+
+    tool = _load_system_figure()
+    assert tool.overlaps(tool.build()) == []
+    path = tool.write(tmp_path / "system.svg")
+    for svg in (path, ROOT / "docs" / "system.svg"):
+        assert ET.parse(svg).getroot().tag.endswith("svg")
+
+
+def test_the_overlap_check_can_fail():
+    tool = _load_system_figure()
+    fig = tool.build()
+    ax = fig.axes[0]
+    ax.text(50, 47.5, "a label dropped on the plant box", fontsize=9)   # over the actuator box's text
+    assert tool.overlaps(fig)
