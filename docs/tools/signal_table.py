@@ -5,7 +5,7 @@
 
 The table lists the signals every run records (states, command, measurements, reference,
 ground truth) and those each controller logs, with unit, group and the controllers that log
-them. Importing the controllers compiles nothing.
+them.
 """
 
 from __future__ import annotations
