@@ -25,10 +25,11 @@ from ehadata.errors import ConfigError, bad_value
 #: Tolerance, in sample steps, used when locating an instant on the time grid.
 TIME_TOL = 1e-9
 
-#: ``excluded_reason`` of a run left out of the summary rates because it diverged.
-EXCLUDED_DIVERGED = "diverged"
-#: ``excluded_reason`` of a faulty run without any valid sample at or after its onset.
+#: Outcome of a faulty run without any valid sample at or after its onset (it diverged before
+#: the onset, or the onset lies after the record); excluded from every rate.
 EXCLUDED_NEVER_REACHED_ONSET = "never_reached_onset"
+#: Outcome of a run without any valid sample at or after the arming instant; excluded.
+EXCLUDED_NEVER_ARMED = "never_armed"
 
 
 def check_real(name: str, value: object, allowed: str, *, low: float | None = None,
@@ -151,12 +152,14 @@ def persist_samples(grid: TimeGrid, persist_s: float | None) -> int | None:
 
 @dataclass(frozen=True)
 class RunTable:
-    """Per-run bookkeeping derived from the labels: onset index, valid span, exclusion.
+    """Per-run bookkeeping derived from the labels: onset, arming, valid span, exclusion.
 
     Attributes
     ----------
     onset_idx : ndarray of int64, shape (n_runs,)
         First sample at or after the onset; ``n_time`` for healthy runs.
+    arm_idx : int
+        First sample at or after the arming instant ``time_s[0] + arm_s``.
     n_valid : ndarray of int64, shape (n_runs,)
         Number of valid samples: samples ``k < n_valid`` satisfy ``time_s[k] < diverged_at_s``
         (all samples for runs that did not diverge).
@@ -165,11 +168,14 @@ class RunTable:
     diverged : ndarray of bool, shape (n_runs,)
         ``status == 1``.
     excluded_reason : ndarray of str, shape (n_runs,)
-        ``""`` for a run used in the summary rates, else :data:`EXCLUDED_DIVERGED` or
-        :data:`EXCLUDED_NEVER_REACHED_ONSET`.
+        ``""`` for a run that is evaluated, else :data:`EXCLUDED_NEVER_REACHED_ONSET` (a
+        faulty run with ``onset_idx >= n_valid``) or :data:`EXCLUDED_NEVER_ARMED` (another
+        run with ``arm_idx >= n_valid``). A run that diverged is evaluated on its valid
+        samples.
     """
 
     onset_idx: np.ndarray
+    arm_idx: int
     n_valid: np.ndarray
     faulty: np.ndarray
     diverged: np.ndarray
@@ -182,37 +188,41 @@ class RunTable:
 
     def subset(self, rows: np.ndarray) -> "RunTable":
         """The table of the runs ``rows`` (an index array)."""
-        return RunTable(onset_idx=self.onset_idx[rows], n_valid=self.n_valid[rows],
-                        faulty=self.faulty[rows], diverged=self.diverged[rows],
-                        excluded_reason=self.excluded_reason[rows])
+        return RunTable(onset_idx=self.onset_idx[rows], arm_idx=self.arm_idx,
+                        n_valid=self.n_valid[rows], faulty=self.faulty[rows],
+                        diverged=self.diverged[rows], excluded_reason=self.excluded_reason[rows])
 
     def valid_mask(self, n_time: int) -> np.ndarray:
         """Valid samples, shape ``(n_runs, n_time)``."""
         return np.arange(n_time)[None, :] < self.n_valid[:, None]
 
-    def post_onset_mask(self, n_time: int) -> np.ndarray:
-        """Valid samples at or after the onset, shape ``(n_runs, n_time)``."""
+    def armed_mask(self, n_time: int) -> np.ndarray:
+        """Valid samples at or after the arming instant, shape ``(n_runs, n_time)``."""
         k = np.arange(n_time)[None, :]
-        return (k >= self.onset_idx[:, None]) & (k < self.n_valid[:, None])
+        return (k >= self.arm_idx) & (k < self.n_valid[:, None])
+
+    def post_onset_mask(self, n_time: int) -> np.ndarray:
+        """Armed valid samples at or after the onset, shape ``(n_runs, n_time)``."""
+        k = np.arange(n_time)[None, :]
+        return (k >= self.onset_idx[:, None]) & self.armed_mask(n_time)
 
     def pre_onset_mask(self, n_time: int) -> np.ndarray:
-        """Valid samples before the onset (all valid samples of healthy runs)."""
+        """Armed valid samples before the onset (all armed valid samples of healthy runs)."""
         k = np.arange(n_time)[None, :]
-        return (k < self.onset_idx[:, None]) & (k < self.n_valid[:, None])
+        return (k < self.onset_idx[:, None]) & self.armed_mask(n_time)
 
 
 def run_table(grid: TimeGrid, onset_s: object, n_runs: int, *, status: object | None,
-              diverged_at_s: object | None, include_diverged: bool) -> RunTable:
+              diverged_at_s: object | None, arm_s: float = 0.0) -> RunTable:
     """Validate the per-run labels and derive the :class:`RunTable`.
 
     ``status`` and ``diverged_at_s`` are given together or not at all (then every run is
-    ok). A faulty run without a valid sample at or after its onset is excluded as
-    :data:`EXCLUDED_NEVER_REACHED_ONSET`; another diverged run is excluded as
-    :data:`EXCLUDED_DIVERGED` unless ``include_diverged``.
+    ok); ``arm_s`` is counted from ``time_s[0]``.
     """
     onset = per_run("onset_s", onset_s, n_runs)
     if np.any(np.isinf(onset)):
         raise bad_value("onset_s", "finite instants [s] or NaN for healthy runs", "inf")
+    arm = check_duration("arm_s", arm_s)
     if (status is None) != (diverged_at_s is None):
         raise ConfigError("status and diverged_at_s must be given together or not at all; "
                           f"got status={'None' if status is None else 'an array'}, "
@@ -235,12 +245,12 @@ def run_table(grid: TimeGrid, onset_s: object, n_runs: int, *, status: object | 
     n_valid = np.where(diverged, grid.index_at_or_after(div_at), grid.n_time).astype(np.int64)
     faulty = np.isfinite(onset)
     onset_idx = grid.index_at_or_after(onset)
+    arm_idx = int(grid.index_at_or_after(grid.time_s[0] + arm))
     reason = np.full(n_runs, "", dtype="<U20")
-    if not include_diverged:
-        reason[diverged] = EXCLUDED_DIVERGED
+    reason[arm_idx >= n_valid] = EXCLUDED_NEVER_ARMED
     reason[faulty & (onset_idx >= n_valid)] = EXCLUDED_NEVER_REACHED_ONSET
-    return RunTable(onset_idx=onset_idx, n_valid=n_valid, faulty=faulty, diverged=diverged,
-                    excluded_reason=reason)
+    return RunTable(onset_idx=onset_idx, arm_idx=arm_idx, n_valid=n_valid, faulty=faulty,
+                    diverged=diverged, excluded_reason=reason)
 
 
 def first_persistent(mask: np.ndarray, start_idx: np.ndarray, n_valid: np.ndarray,

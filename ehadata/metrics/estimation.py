@@ -4,12 +4,13 @@ Some diagnosers estimate the size of the fault they detect (the NUIO bank's sens
 estimates ``f_hat_si``, the RLS loss of effectiveness ``1 - nu_hat``, the leakage
 coefficient backed out of the FDTDE residual, SPEC §5.1). :func:`size_estimation_report`
 compares such an estimate with the stored truth (``truth_*`` signals) over the part of each
-run where the diagnoser has declared the fault: from the persistent detection on, as a
-DXC-style fault-size (parameter) estimation error [1]_.
+run where the diagnoser has declared the fault: from the detection on, as a DXC-style
+fault-size (parameter) estimation error [1]_.
 
 Definitions (run ``i``; ``x_k`` the estimate, ``s_k`` the true size at the valid samples
-``t_k`` before a divergence; ``t_d`` the persistent detection time of
-:class:`~ehadata.metrics.DetectionReport`; ``t_last`` the last valid sample):
+``t_k`` before a divergence; ``t_d`` the detection time, the first alarm of a run the
+:class:`~ehadata.metrics.DetectionReport` decided ``detected``
+(``DetectionReport.detected_at_s``); ``t_last`` the last valid sample):
 
 * the *estimation window* ``W`` is the valid samples with ``t_k >= t_d`` at which both
   ``x_k`` and ``s_k`` are finite (a diagnoser marks the samples where it does not estimate
@@ -109,8 +110,8 @@ def size_estimation_report(estimate, true_size, time_s, detection_s, *, quantity
     time_s : array_like, shape (n_time,)
         Uniform grid.
     detection_s : array_like, shape (n_runs,)
-        Persistent detection time per run [s] (NaN if not detected), e.g.
-        ``DetectionReport.detection_s``.
+        Detection time per run [s] (NaN if not detected), e.g.
+        ``DetectionReport.detected_at_s``.
     quantity : str, default "size"
         Label of the compared quantity.
     status, diverged_at_s : array_like, shape (n_runs,), optional

@@ -143,14 +143,15 @@ class IsolationReport:
     isolated : ndarray of bool, shape (n_runs,)
         ``t_i`` exists.
     excluded_reason : ndarray of str, shape (n_runs,)
-        ``""`` (evaluated), ``"healthy"``, ``"diverged"`` or ``"never_reached_onset"``.
+        ``""`` (evaluated), ``"healthy"``, ``"never_reached_onset"`` or ``"never_armed"``
+        (as in the detection report: a run that diverged is evaluated on its valid samples).
     persist_s : float or None
         The persistence used.
     n_faulty : int
         Evaluated faulty runs.
     n_diverged, n_never_reached_onset : int
-        Runs that diverged (excluded or not); faulty runs without a valid sample at or
-        after their onset.
+        Runs that diverged (evaluated on their valid samples); faulty runs without a valid
+        sample at or after their onset.
     isolation_rate : float
         Fraction of the evaluated faulty runs that were isolated.
     mean_isolation_delay_s, median_isolation_delay_s : float
@@ -173,8 +174,7 @@ class IsolationReport:
 def isolation_report(isolated_class: np.ndarray, time_s: np.ndarray, onset_s: np.ndarray,
                      true_class: np.ndarray, *, status: np.ndarray | None = None,
                      diverged_at_s: np.ndarray | None = None,
-                     persist_s: float | None = None,
-                     include_diverged: bool = False) -> IsolationReport:
+                     persist_s: float | None = None, arm_s: float = 0.0) -> IsolationReport:
     """Isolation time: when the isolated class becomes, and stays, the true class.
 
     Parameters
@@ -192,8 +192,9 @@ def isolation_report(isolated_class: np.ndarray, time_s: np.ndarray, onset_s: np
         As in :func:`~ehadata.metrics.detection.detection_report`.
     persist_s : float or None, default None
         Persistence [s]; None: until the last valid sample.
-    include_diverged : bool, default False
-        Evaluate diverged faulty runs on their valid samples instead of excluding them.
+    arm_s : float, default 0.0
+        Arming instant counted from ``time_s[0]`` [s]: runs whose valid record ends before
+        it are excluded.
 
     Returns
     -------
@@ -207,7 +208,7 @@ def isolation_report(isolated_class: np.ndarray, time_s: np.ndarray, onset_s: np
     n_runs = iso.shape[0]
     truth = per_run("true_class", np.asarray(true_class).astype(str), n_runs, dtype=str)
     table = run_table(grid, onset_s, n_runs, status=status, diverged_at_s=diverged_at_s,
-                      include_diverged=bool(include_diverged))
+                      arm_s=arm_s)
     n_persist = persist_samples(grid, persist_s)
     idx = first_persistent(iso == truth[:, None], table.onset_idx, table.n_valid, n_persist)
     onset = np.asarray(onset_s, dtype=np.float64)

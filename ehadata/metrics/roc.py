@@ -4,13 +4,14 @@
   against binary labels, computed by sorting the scores once [1]_; identical to
   :func:`sklearn.metrics.roc_curve` and :func:`sklearn.metrics.roc_auc_score`.
 * :func:`run_scores` / :func:`run_roc`: one score per run, the largest dwell-applied score
-  in the run's scoring window (``t >= onset`` for faulty runs, ``t >= time_s[0] + skip_s``
-  for healthy runs), so that the ROC is the trade-off between the per-run false alarm
-  probability and the per-run detection probability of a threshold.
-* :func:`sample_roc`: every sample labelled by the per-sample ground truth, as in the
-  Tennessee Eastman sample-wise rates [2]_.
-* :func:`delay_far_tradeoff`: detection delay, missed detection and false alarm rates over
-  a grid of thresholds with the full alarm logic (dwell, hysteresis, persistence).
+  in the run's scoring window (armed valid samples, from the onset on for faulty runs), so
+  that the ROC is the trade-off between the per-run false alarm probability of healthy
+  runs and the probability that a faulty run alarms after its onset.
+* :func:`sample_roc`: every armed valid sample of the dwell-applied score, labelled by the
+  per-sample ground truth, as in the Tennessee Eastman sample-wise rates [2]_.
+* :func:`delay_far_tradeoff`: the detected, false-alarm and missed fractions, the false
+  alarms per hour and the delays of the one event definition
+  (:mod:`~ehadata.metrics.detection`) over a grid of thresholds.
 * :func:`detection_probability`: detection probability against fault magnitude or
   development rate, binned, with Wilson intervals.
 
@@ -34,19 +35,24 @@ import numpy as np
 from ehadata.errors import NotApplicableError, bad_value
 from ehadata.metrics._common import (
     binary_per_sample,
-    check_duration,
+    index_to_time,
+    nan_stat,
     per_run,
     per_sample,
-    persist_samples,
     run_table,
+    safe_ratio,
     time_grid,
 )
-from ehadata.metrics.decision import alarm_level, alarm_sequence
-from ehadata.metrics.detection import _Events, _events, _summarise, _totals
+from ehadata.metrics.decision import alarm_level
+from ehadata.metrics.detection import (
+    DETECTED,
+    FALSE_ALARM,
+    MISSED,
+    SECONDS_PER_HOUR,
+    exposure_samples,
+    outcomes,
+)
 from ehadata.metrics.stats import ConfidenceInterval, wilson_interval
-
-#: ``excluded_reason`` of a run whose scoring window holds no valid sample.
-EXCLUDED_EMPTY_WINDOW = "empty_window"
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -66,8 +72,8 @@ class RocCurve:
     n_positive, n_negative : int
         Positive and negative items (runs or samples) used.
     n_excluded : int
-        Runs left out by :func:`run_roc` or :func:`sample_roc` (diverged, never reached
-        the onset, empty scoring window); 0 for :func:`roc_curve`.
+        Runs left out by :func:`run_roc` or :func:`sample_roc` (never reached the onset,
+        never armed); 0 for :func:`roc_curve`.
     """
 
     fpr: np.ndarray
@@ -150,15 +156,16 @@ class RunScores:
     Attributes
     ----------
     score : ndarray of float64, shape (n_runs,)
-        ``max { level[i, k] : k valid, time_s[k] >= start_s[i] }``, ``level`` being the
-        dwell-applied score of :func:`~ehadata.metrics.decision.alarm_level`; ``-inf`` if
-        no complete finite dwell window ends in the scoring window.
+        ``max { level[i, k] : k armed and valid, k >= onset index for faulty runs }``,
+        ``level`` being the dwell-applied score of
+        :func:`~ehadata.metrics.decision.alarm_level`; ``-inf`` if no complete finite dwell
+        window ends in the scoring window.
     start_s : ndarray of float64, shape (n_runs,)
-        Start of the scoring window: ``time_s[0] + skip_s`` for healthy runs and
-        ``max(onset_s, time_s[0] + skip_s)`` for faulty runs [s].
+        Start of the scoring window: ``time_s[0] + arm_s`` for healthy runs and
+        ``max(onset_s, time_s[0] + arm_s)`` for faulty runs [s].
     faulty : ndarray of bool, shape (n_runs,)
     excluded_reason : ndarray of str, shape (n_runs,)
-        ``""``, ``"diverged"``, ``"never_reached_onset"`` or ``"empty_window"``.
+        ``""``, ``"never_reached_onset"`` or ``"never_armed"`` (as in the detection report).
     """
 
     score: np.ndarray
@@ -172,40 +179,27 @@ class RunScores:
         return self.excluded_reason == ""
 
 
-def _scoring(score, time_s, onset_s, *, dwell_s, skip_s, status, diverged_at_s,
-             include_diverged, from_onset):
-    """Validated grid, run table, dwell-applied level and scoring window (shared helper).
-
-    The window holds the valid samples with ``t >= time_s[0] + skip_s`` and, when
-    ``from_onset``, ``t >= onset_s`` for faulty runs.
-    """
+def _scoring(score, time_s, onset_s, *, dwell_s, arm_s, status, diverged_at_s):
+    """Validated grid, run table and dwell-applied level (shared helper)."""
     grid = time_grid(time_s)
     s = per_sample("score", score, grid)
     table = run_table(grid, onset_s, s.shape[0], status=status, diverged_at_s=diverged_at_s,
-                      include_diverged=bool(include_diverged))
-    skip = check_duration("skip_s", skip_s)
-    onset = np.asarray(onset_s, dtype=np.float64)
-    start = np.full(s.shape[0], grid.time_s[0] + skip)
-    if from_onset:
-        start = np.where(table.faulty, np.fmax(onset, start), start)
-    k = np.arange(grid.n_time)[None, :]
-    window = (k >= grid.index_at_or_after(start)[:, None]) & table.valid_mask(grid.n_time)
+                      arm_s=arm_s)
     level = alarm_level(s, dwell_s=dwell_s, time_s=grid.time_s)
-    reason = table.excluded_reason.copy()
-    reason[(reason == "") & ~window.any(axis=1)] = EXCLUDED_EMPTY_WINDOW
-    return grid, table, level, window, start, reason
+    return grid, table, level
 
 
 def run_scores(score: np.ndarray, time_s: np.ndarray, onset_s: np.ndarray, *,
-               dwell_s: float = 0.0, skip_s: float = 0.0,
-               status: np.ndarray | None = None, diverged_at_s: np.ndarray | None = None,
-               include_diverged: bool = False) -> RunScores:
+               dwell_s: float = 0.0, arm_s: float = 0.0,
+               status: np.ndarray | None = None,
+               diverged_at_s: np.ndarray | None = None) -> RunScores:
     """Per-run scores: the peak dwell-applied score in each run's scoring window.
 
     A threshold ``theta`` raises an alarm (of :func:`~ehadata.metrics.decision.
     alarm_sequence` with the same ``dwell_s``) in the scoring window of run ``i`` if and
-    only if ``score[i] > theta``. Persistence and hysteresis play no part here; see
-    :func:`delay_far_tradeoff` for them.
+    only if ``score[i] > theta``. The window of a faulty run starts at its onset, so a
+    false alarm before the onset is not held against it here (the detection report counts
+    it); persistence and hysteresis play no part.
 
     Parameters
     ----------
@@ -215,35 +209,40 @@ def run_scores(score: np.ndarray, time_s: np.ndarray, onset_s: np.ndarray, *,
         NaN for healthy runs.
     dwell_s : float, default 0.0
         Dwell time [s] of the alarm logic the ROC stands for.
-    skip_s : float, default 0.0
-        Initial transient left out of every run [s].
-    status, diverged_at_s, include_diverged
+    arm_s : float, default 0.0
+        Arming instant counted from ``time_s[0]`` [s].
+    status, diverged_at_s
         As in :func:`~ehadata.metrics.detection.detection_report`.
 
     Returns
     -------
     RunScores
     """
-    _, _, level, window, start, reason = _scoring(
-        score, time_s, onset_s, dwell_s=dwell_s, skip_s=skip_s, status=status,
-        diverged_at_s=diverged_at_s, include_diverged=include_diverged, from_onset=True)
+    grid, table, level = _scoring(score, time_s, onset_s, dwell_s=dwell_s, arm_s=arm_s,
+                                  status=status, diverged_at_s=diverged_at_s)
+    k = np.arange(grid.n_time)[None, :]
+    window = table.armed_mask(grid.n_time) & (k >= np.where(table.faulty, table.onset_idx, 0)[:, None])
     peak = np.max(np.where(window, level, -np.inf), axis=1)
-    return RunScores(score=peak, start_s=start, faulty=np.isfinite(np.asarray(onset_s, float)),
-                     excluded_reason=reason)
+    start = np.fmax(np.asarray(onset_s, dtype=np.float64), grid.time_s[0] + float(arm_s))
+    return RunScores(score=peak, start_s=start, faulty=table.faulty,
+                     excluded_reason=table.excluded_reason)
 
 
 def run_roc(score: np.ndarray, time_s: np.ndarray, onset_s: np.ndarray, *,
-            dwell_s: float = 0.0, skip_s: float = 0.0, status: np.ndarray | None = None,
-            diverged_at_s: np.ndarray | None = None, include_diverged: bool = False,
+            dwell_s: float = 0.0, arm_s: float = 0.0, status: np.ndarray | None = None,
+            diverged_at_s: np.ndarray | None = None,
             drop_intermediate: bool = True) -> RocCurve:
     """Per-run ROC: faulty runs (positive) against healthy runs on :func:`run_scores`.
 
-    ``fpr`` is the fraction of healthy runs with an alarm after ``skip_s`` and ``tpr`` the
-    fraction of faulty runs with an alarm at or after the onset, as functions of the
-    threshold. Excluded runs are counted in ``n_excluded``.
+    ``fpr`` is the fraction of healthy runs with an alarm after arming (their false-alarm
+    rate) and ``tpr`` the fraction of faulty runs with an alarm at or after the onset, as
+    functions of the threshold. ``tpr`` is not the detected fraction of the detection
+    report, which also requires no alarm before the onset: at any threshold
+    ``detected <= tpr``, the difference being faulty runs with an earlier false alarm.
+    Excluded runs are counted in ``n_excluded``.
     """
-    rs = run_scores(score, time_s, onset_s, dwell_s=dwell_s, skip_s=skip_s, status=status,
-                    diverged_at_s=diverged_at_s, include_diverged=include_diverged)
+    rs = run_scores(score, time_s, onset_s, dwell_s=dwell_s, arm_s=arm_s, status=status,
+                    diverged_at_s=diverged_at_s)
     ok = rs.evaluated
     curve = roc_curve(rs.faulty[ok], rs.score[ok], drop_intermediate=drop_intermediate)
     return _with_excluded(curve, int((~ok).sum()))
@@ -256,77 +255,108 @@ def _with_excluded(curve: RocCurve, n_excluded: int) -> RocCurve:
 
 
 def sample_roc(score: np.ndarray, time_s: np.ndarray, onset_s: np.ndarray, *,
-               active: np.ndarray | None = None, dwell_s: float = 0.0, skip_s: float = 0.0,
+               active: np.ndarray | None = None, dwell_s: float = 0.0, arm_s: float = 0.0,
                status: np.ndarray | None = None, diverged_at_s: np.ndarray | None = None,
-               include_diverged: bool = False, drop_intermediate: bool = True) -> RocCurve:
-    """Per-sample ROC: every valid sample after ``skip_s`` of every evaluated run.
+               max_points: int | None = None, drop_intermediate: bool = True) -> RocCurve:
+    """Per-sample ROC of the dwell-applied score: every armed valid sample of every evaluated run.
 
     A sample is positive when ``active == 1`` (or, without ``active``, when
-    ``t >= onset``); its score is the dwell-applied level (NaN scores rank as ``-inf``,
-    since they never raise an alarm). The point at threshold ``theta`` gives the TEP
-    sample-wise false alarm and detection rates of the alarm with hysteresis 0 [2]_.
+    ``t >= onset``); its score is the dwell-applied level
+    :func:`~ehadata.metrics.decision.alarm_level` (NaN scores rank as ``-inf``, since they
+    never raise an alarm), the quantity the alarm logic compares with the threshold. So the
+    point of threshold ``thresholds[j]`` is an operating point of the decision rule: the
+    alarm of :func:`~ehadata.metrics.decision.alarm_sequence` with the same dwell,
+    hysteresis 0 and no latch, at any ``theta`` just below ``thresholds[j]``, is on at
+    exactly the samples counted there (the TEP sample-wise false alarm and detection
+    rates [2]_).
+
+    ``max_points`` bounds the number of samples: when there are more, every ``m``-th
+    sample of the grid (the same for every run) is kept, ``m`` the smallest stride that
+    fits, *after* the level was computed on the full grid.
     """
-    grid, table, level, window, _, reason = _scoring(
-        score, time_s, onset_s, dwell_s=dwell_s, skip_s=skip_s, status=status,
-        diverged_at_s=diverged_at_s, include_diverged=include_diverged, from_onset=False)
+    grid, table, level = _scoring(score, time_s, onset_s, dwell_s=dwell_s, arm_s=arm_s,
+                                  status=status, diverged_at_s=diverged_at_s)
     if active is None:
         positive = table.post_onset_mask(grid.n_time)
     else:
         positive = binary_per_sample("active", active, grid, level.shape[0])
-    use = window & (reason == "")[:, None]
+    use = table.armed_mask(grid.n_time) & table.evaluated[:, None]
+    if max_points is not None:
+        if isinstance(max_points, bool) or not isinstance(max_points, (int, np.integer)) or max_points < 1:
+            raise bad_value("max_points", "an int >= 1 or None", max_points)
+        stride = max(1, int(np.ceil(use.sum() / max_points)))
+        if stride > 1:
+            use = use & (np.arange(grid.n_time) % stride == 0)[None, :]
     curve = roc_curve(positive[use], level[use], drop_intermediate=drop_intermediate)
-    return _with_excluded(curve, int((reason != "").sum()))
+    return _with_excluded(curve, int((~table.evaluated).sum()))
+
+
+def first_alarm_indices(level: np.ndarray, table, thresholds: np.ndarray) -> np.ndarray:
+    """First armed valid sample with ``level > theta``, per run and threshold (-1 if none).
+
+    This is the first alarm ``tau`` of the alarm logic at ``theta`` (dwell applied in
+    ``level``; hysteresis and latch act only after the first rising edge). The running
+    maximum of each run's armed valid level is non-decreasing, so ``tau`` is one binary
+    search per run and threshold.
+
+    Returns
+    -------
+    ndarray of int64, shape (n_thresholds, n_runs)
+    """
+    n_time = level.shape[1]
+    runmax = np.maximum.accumulate(np.where(table.armed_mask(n_time), level, -np.inf), axis=1)
+    th = np.asarray(thresholds, dtype=np.float64)
+    tau = np.empty((th.shape[0], level.shape[0]), dtype=np.int64)
+    for i in range(level.shape[0]):
+        tau[:, i] = np.searchsorted(runmax[i], th, side="right")
+    return np.where(tau >= n_time, -1, tau)
 
 
 @dataclass(frozen=True, kw_only=True)
 class TradeoffCurve:
-    """Detection performance of the full alarm logic over a grid of thresholds.
+    """Detection outcomes of the alarm logic over a grid of thresholds.
 
     Attributes
     ----------
     thresholds : ndarray of float64, shape (n_thresholds,)
         In the order given.
-    false_alarm_rate_per_run, false_alarms_per_hour, missed_detection_rate,
-    mean_detection_delay_s, median_detection_delay_s : ndarray of float64, \
-shape (n_thresholds,)
+    detected, false_alarm, missed : ndarray of float64, shape (n_thresholds,)
+        Fractions of the evaluated faulty runs (adding up to 1), as in
+        :class:`~ehadata.metrics.detection.DetectionReport`.
+    healthy_false_alarm_rate, false_alarms_per_hour, delay_mean_s, delay_median_s, delay_p90_s : ndarray of float64, shape (n_thresholds,)
         The :class:`~ehadata.metrics.detection.DetectionReport` rates at every threshold.
     n_healthy, n_faulty, n_excluded : int
         Evaluated healthy and faulty runs; runs left out (as in the report).
     """
 
     thresholds: np.ndarray
-    false_alarm_rate_per_run: np.ndarray
+    detected: np.ndarray
+    false_alarm: np.ndarray
+    missed: np.ndarray
+    healthy_false_alarm_rate: np.ndarray
     false_alarms_per_hour: np.ndarray
-    missed_detection_rate: np.ndarray
-    mean_detection_delay_s: np.ndarray
-    median_detection_delay_s: np.ndarray
+    delay_mean_s: np.ndarray
+    delay_median_s: np.ndarray
+    delay_p90_s: np.ndarray
     n_healthy: int
     n_faulty: int
     n_excluded: int
 
 
 def delay_far_tradeoff(score: np.ndarray, time_s: np.ndarray, onset_s: np.ndarray, *,
-                       thresholds: np.ndarray, dwell_s: float = 0.0,
-                       hysteresis: float = 0.0, persist_s: float | None = None,
+                       thresholds: np.ndarray, dwell_s: float = 0.0, arm_s: float = 0.0,
                        status: np.ndarray | None = None,
-                       diverged_at_s: np.ndarray | None = None,
-                       include_diverged: bool = False) -> TradeoffCurve:
-    """Detection delay and missed detections against false alarms, threshold by threshold.
+                       diverged_at_s: np.ndarray | None = None) -> TradeoffCurve:
+    """Detected, false-alarm and missed fractions, delays and false alarms per threshold.
 
-    At every threshold the alarms of :func:`~ehadata.metrics.decision.alarm_sequence` go
-    through :func:`~ehadata.metrics.detection.detection_report`, so persistence and
-    hysteresis count exactly as in the report.
+    Outcomes depend only on the first alarm ``tau`` (module
+    :mod:`~ehadata.metrics.detection`), which depends only on the dwell-applied level and
+    the threshold (:func:`first_alarm_indices`): every point equals
+    ``detection_report(decide(score, theta))`` for any hysteresis and latch.
 
     Notes
     -----
-    The peak dwell-applied score ``m_i`` of every run over its valid record is computed
-    once (O(n_runs n_time)) and sorted once (O(n_runs log n_runs)). A run with
-    ``m_i <= theta`` never raises an alarm at ``theta`` (the alarm switches on only where
-    the level exceeds the threshold), so its events are known without simulation; the
-    runs with ``m_i > theta`` are the first entries of the sorted order, found by one
-    binary search. The cost is O(sum_g A_g n_time), ``A_g`` being the number of runs with
-    ``m_i > theta_g``: at worst O(n_thresholds n_runs n_time), and much less for the high
-    thresholds where false alarms become rare.
+    O(n_runs n_time) for the running maxima, then O(n_thresholds n_runs log n_time).
 
     Parameters
     ----------
@@ -335,50 +365,42 @@ def delay_far_tradeoff(score: np.ndarray, time_s: np.ndarray, onset_s: np.ndarra
     onset_s : ndarray, shape (n_runs,)
     thresholds : ndarray, shape (n_thresholds,)
         Finite thresholds, any order.
-    dwell_s, hysteresis : float
+    dwell_s : float
         As in :func:`~ehadata.metrics.decision.alarm_sequence`.
-    persist_s, status, diverged_at_s, include_diverged
+    arm_s, status, diverged_at_s
         As in :func:`~ehadata.metrics.detection.detection_report`.
 
     Returns
     -------
     TradeoffCurve
     """
-    grid = time_grid(time_s)
-    s = per_sample("score", score, grid)
-    n_runs = s.shape[0]
-    table = run_table(grid, onset_s, n_runs, status=status, diverged_at_s=diverged_at_s,
-                      include_diverged=bool(include_diverged))
-    n_persist = persist_samples(grid, persist_s)
+    grid, table, level = _scoring(score, time_s, onset_s, dwell_s=dwell_s, arm_s=arm_s,
+                                  status=status, diverged_at_s=diverged_at_s)
     th = np.asarray(thresholds, dtype=np.float64)
     if th.ndim != 1 or th.shape[0] < 1 or not np.all(np.isfinite(th)):
         raise bad_value("thresholds", "a non-empty 1-D array of finite floats",
                         f"shape {th.shape}" if th.ndim != 1 else th.tolist())
     onset = np.asarray(onset_s, dtype=np.float64)
-    positive = table.post_onset_mask(grid.n_time)
-    totals = _totals(table, grid.n_time, positive)
-    level = alarm_level(s, dwell_s=dwell_s, time_s=grid.time_s)
-    peak = np.max(np.where(table.valid_mask(grid.n_time), level, -np.inf), axis=1)
-    order = np.argsort(-peak, kind="stable")
-    neg_sorted = -peak[order]  # ascending
-    out = {name: np.empty(th.shape[0]) for name in (
-        "false_alarm_rate_per_run", "false_alarms_per_hour", "missed_detection_rate",
-        "mean_detection_delay_s", "median_detection_delay_s")}
-    for g, theta in enumerate(th):
-        rows = order[:int(np.searchsorted(neg_sorted, -theta, side="left"))]
-        ev = _Events.silent(n_runs)
-        if rows.size:
-            alarms = alarm_sequence(s[rows], theta, dwell_s=dwell_s, time_s=grid.time_s,
-                                    hysteresis=hysteresis).astype(bool)
-            ev.scatter(rows, _events(alarms, table.subset(rows), positive[rows], n_persist))
-        report = _summarise(ev, totals, table, grid, onset, persist_s=persist_s,
-                            size_fraction=1.0, fraction_idx=None)
-        for name, arr in out.items():
-            arr[g] = getattr(report, name)
     ok = table.evaluated
-    return TradeoffCurve(thresholds=th, n_healthy=int((ok & ~table.faulty).sum()),
-                         n_faulty=int((ok & table.faulty).sum()), n_excluded=int((~ok).sum()),
-                         **out)
+    healthy, faulty = ok & ~table.faulty, ok & table.faulty
+    names = ("detected", "false_alarm", "missed", "healthy_false_alarm_rate", "false_alarms_per_hour",
+             "delay_mean_s", "delay_median_s", "delay_p90_s")
+    out = {name: np.empty(th.shape[0]) for name in names}
+    for g, tau in enumerate(first_alarm_indices(level, table, th)):
+        outcome = outcomes(tau, table)
+        hours = exposure_samples(tau, table, grid.n_time).sum() * grid.dt_s / SECONDS_PER_HOUR
+        delay = np.where(outcome == DETECTED, np.maximum(index_to_time(grid, tau) - onset, 0.0), np.nan)
+        n_f = faulty.sum()
+        out["detected"][g] = safe_ratio((outcome[faulty] == DETECTED).sum(), n_f)
+        out["false_alarm"][g] = safe_ratio((outcome[faulty] == FALSE_ALARM).sum(), n_f)
+        out["missed"][g] = safe_ratio((outcome[faulty] == MISSED).sum(), n_f)
+        out["healthy_false_alarm_rate"][g] = safe_ratio((outcome[healthy] == FALSE_ALARM).sum(), healthy.sum())
+        out["false_alarms_per_hour"][g] = safe_ratio((outcome[ok] == FALSE_ALARM).sum(), hours)
+        out["delay_mean_s"][g] = nan_stat(np.mean, delay)
+        out["delay_median_s"][g] = nan_stat(np.median, delay)
+        out["delay_p90_s"][g] = nan_stat(lambda v: np.percentile(v, 90.0), delay)
+    return TradeoffCurve(thresholds=th, n_healthy=int(healthy.sum()), n_faulty=int(faulty.sum()),
+                         n_excluded=int((~ok).sum()), **out)
 
 
 @dataclass(frozen=True, kw_only=True)

@@ -175,7 +175,8 @@ class RankedDiagnoser:
     ----------
     name : str
     rank : int
-        1 = best point estimate.
+        1 + the number of diagnosers with a strictly better point estimate: equal estimates
+        (within a relative 1e-12) share a rank (competition ranking 1, 1, 3).
     interval : ConfidenceInterval
         Estimate and percentile bootstrap interval of the statistic.
     p_best : float
@@ -211,7 +212,8 @@ def rank_diagnosers(values: Mapping[str, np.ndarray], *, higher_is_better: bool,
     Returns
     -------
     tuple of RankedDiagnoser
-        Sorted best first (ties keep the mapping order).
+        Sorted by rank, and within a rank by the paired-bootstrap ``p_best`` (higher first;
+        then the mapping order).
     """
     if len(values) < 1:
         raise bad_value("values", "a mapping of at least one diagnoser", dict(values))
@@ -230,11 +232,14 @@ def rank_diagnosers(values: Mapping[str, np.ndarray], *, higher_is_better: bool,
     best = sign * reps == np.max(sign * reps, axis=0)
     p_best = (best / best.sum(axis=0)).mean(axis=1)
     lower, upper = np.quantile(reps, [0.5 - c / 2.0, 0.5 + c / 2.0], axis=1)
-    order = np.argsort(-sign * estimates, kind="stable")
+    signed = sign * estimates
+    tied = np.isclose(signed[:, None], signed[None, :], rtol=1e-12, atol=0.0)
+    ranks = 1 + np.sum((signed[None, :] > signed[:, None]) & ~tied, axis=1)
+    order = sorted(range(len(names)), key=lambda j: (ranks[j], -p_best[j], j))
     return tuple(
         RankedDiagnoser(
-            name=names[j], rank=r + 1, p_best=float(p_best[j]),
+            name=names[j], rank=int(ranks[j]), p_best=float(p_best[j]),
             interval=ConfidenceInterval(estimate=float(estimates[j]), lower=float(lower[j]),
                                         upper=float(upper[j]), confidence=c,
                                         method="bootstrap-percentile"))
-        for r, j in enumerate(order))
+        for j in order)

@@ -12,6 +12,14 @@ runs (scores shaped ``(n_runs, n_time)`` on the grid ``time_s``):
 * :class:`KSigma`: ``mean + k * std`` of the healthy samples (the Shewhart / 3-sigma rule
   [1]_).
 
+Score kinds (:data:`SCORE_KINDS`): every diagnoser declares what its score is. The thesis
+margin and k-sigma assume an unbounded residual (a margin above the healthy maximum, a
+multiple of the healthy spread, must remain a reachable score); :func:`check_rule_applies`
+refuses them for bounded scores (a probability in [0, 1], an isolation-forest score in
+(0, 1]), for which ``1.5 x max`` can lie above every possible score.
+
+Every rule says in words what it did (:meth:`describe`), for reports.
+
 :func:`evaluate_threshold` reports the rates the chosen threshold gives on held-out runs.
 
 References
@@ -37,12 +45,45 @@ from ehadata.metrics.detection import DetectionReport, detection_report
 
 PER_CHOICES = ("run", "sample")
 
+#: Score kinds a diagnoser may declare, with their range; True where the range is unbounded.
+SCORE_KINDS = {
+    "residual": ("unbounded, >= 0 (0 = nothing abnormal)", True),
+    "signed-residual": ("unbounded, either sign", True),
+    "probability": ("a probability in [0, 1]", False),
+    "anomaly-score": ("an isolation-forest anomaly score in (0, 1]", False),
+}
+
+
+def check_score_kind(who: str, kind: str) -> None:
+    """Raise :class:`~ehadata.errors.ConfigError` unless ``kind`` is a key of :data:`SCORE_KINDS`."""
+    if kind not in SCORE_KINDS:
+        raise bad_value(f"{who}.score_kind", f"one of {', '.join(SCORE_KINDS)}", kind)
+
+
+def check_rule_applies(rule, score_kind: str, who: str) -> None:
+    """Refuse a rule that assumes an unbounded residual on a bounded score.
+
+    Raises
+    ------
+    NotApplicableError
+        ``rule`` has ``assumes_unbounded_score`` and ``score_kind`` is bounded.
+    """
+    check_score_kind(who, score_kind)
+    if getattr(rule, "assumes_unbounded_score", False) and not SCORE_KINDS[score_kind][1]:
+        raise NotApplicableError(
+            f"{type(rule).__name__} assumes an unbounded residual; the score of {who} is "
+            f"{SCORE_KINDS[score_kind][0]}: use a false-alarm quantile or a fixed threshold")
+
 
 class ThresholdRule(Protocol):
-    """What every threshold rule provides."""
+    """What every threshold rule provides (``describe`` and ``assumes_unbounded_score`` are
+    optional: without them the rule is described by its ``repr`` and applies to any score)."""
 
     def select(self, calibration_scores: np.ndarray, time_s: np.ndarray) -> float:
         """The threshold chosen from healthy calibration runs."""
+
+    def describe(self) -> str:
+        """The rule in words."""
 
 
 def _calibration_window(calibration_scores: np.ndarray, time_s: np.ndarray, skip_s: float,
@@ -69,6 +110,43 @@ def _calibration_window(calibration_scores: np.ndarray, time_s: np.ndarray, skip
     return s, window
 
 
+#: The false-alarm target of the default rule, when the calibration set can certify it.
+DEFAULT_TARGET_FAR = 0.01
+
+
+def smallest_certifiable_far(n_calibration: int) -> float:
+    """``1 / (n + 1)``: the lowest false-alarm rate ``n`` exchangeable calibration units certify.
+
+    With the ``(floor(F n) + 1)``-th largest of ``n`` calibration peaks as threshold, a new
+    unit from the same distribution exceeds it with probability ``(floor(F n) + 1) / (n + 1)``
+    (:class:`FalseAlarmQuantile`), which is at least ``1 / (n + 1)`` whatever ``F``.
+    """
+    return 1.0 / (int(n_calibration) + 1)
+
+
+def check_certifiable(target_far: float, n_calibration: int, per: str) -> None:
+    """Refuse a target false-alarm rate below ``1 / (n + 1)`` (:func:`smallest_certifiable_far`).
+
+    ``n`` counts calibration runs (``per="run"``) or calibration samples (``per="sample"``).
+
+    Raises
+    ------
+    NotApplicableError
+        The one message for a target the calibration set cannot certify.
+    """
+    floor = smallest_certifiable_far(n_calibration)
+    if target_far < floor:
+        units = "healthy calibration runs" if per == "run" else "healthy calibration samples"
+        raise NotApplicableError(
+            f"a target false-alarm rate of {target_far:g} per {per} (--far) is impossible with "
+            f"{n_calibration} {units}: the lowest they can certify is 1/(n+1) = {floor:.3g}")
+
+
+def default_target_far(n_calibration: int) -> float:
+    """The default target: :data:`DEFAULT_TARGET_FAR`, or ``1 / (n + 1)`` when that is larger."""
+    return max(DEFAULT_TARGET_FAR, smallest_certifiable_far(n_calibration))
+
+
 @dataclass(frozen=True, kw_only=True)
 class Fixed:
     """A threshold fixed in advance.
@@ -80,9 +158,14 @@ class Fixed:
     """
 
     value: float
+    assumes_unbounded_score = False
 
     def __post_init__(self) -> None:
         check_real("Fixed.value", self.value, "a finite float")
+
+    def describe(self) -> str:
+        """The rule in words."""
+        return f"fixed threshold {self.value:g}"
 
     def select(self, calibration_scores: np.ndarray, time_s: np.ndarray) -> float:
         """Return ``value``; the calibration data are not used."""
@@ -106,11 +189,16 @@ class ThesisMargin:
 
     margin: float = 1.5
     skip_s: float = 1.0
+    assumes_unbounded_score = True
 
     def __post_init__(self) -> None:
         check_real("ThesisMargin.margin", self.margin, "a finite float > 0", low=0.0,
                    low_open=True)
         check_real("ThesisMargin.skip_s", self.skip_s, "a finite float >= 0 [s]", low=0.0)
+
+    def describe(self) -> str:
+        """The rule in words."""
+        return f"thesis margin {self.margin:g} x max |score| of the healthy calibration runs"
 
     def select(self, calibration_scores: np.ndarray, time_s: np.ndarray) -> float:
         """``margin * max |score|`` over the calibration window."""
@@ -152,6 +240,13 @@ class FalseAlarmQuantile:
     per: str = "run"
     dwell_s: float = 0.0
     skip_s: float = 0.0
+    assumes_unbounded_score = False
+
+    def describe(self) -> str:
+        """The rule in words."""
+        what = "healthy runs with an alarm" if self.per == "run" else "healthy samples with the alarm on"
+        return (f"false-alarm quantile: the smallest threshold with at most {self.target_far:.3g} of the "
+                f"calibration {what} (dwell {self.dwell_s:g} s)")
 
     def __post_init__(self) -> None:
         check_real("FalseAlarmQuantile.target_far", self.target_far, "a float in (0, 1)",
@@ -194,10 +289,15 @@ class KSigma:
 
     k: float = 3.0
     skip_s: float = 0.0
+    assumes_unbounded_score = True
 
     def __post_init__(self) -> None:
         check_real("KSigma.k", self.k, "a finite float > 0", low=0.0, low_open=True)
         check_real("KSigma.skip_s", self.skip_s, "a finite float >= 0 [s]", low=0.0)
+
+    def describe(self) -> str:
+        """The rule in words."""
+        return f"k-sigma: mean + {self.k:g} std of the healthy calibration samples"
 
     def select(self, calibration_scores: np.ndarray, time_s: np.ndarray) -> float:
         """``mean + k * std`` of the calibration samples."""
@@ -210,16 +310,18 @@ class KSigma:
 
 def evaluate_threshold(score: np.ndarray, time_s: np.ndarray, onset_s: np.ndarray,
                        threshold: float, *, dwell_s: float = 0.0, hysteresis: float = 0.0,
+                       latch: bool = False, arm_s: float = 0.0,
                        persist_s: float | None = None, status: np.ndarray | None = None,
                        diverged_at_s: np.ndarray | None = None,
                        active: np.ndarray | None = None,
-                       true_size: np.ndarray | None = None, size_fraction: float = 0.5,
-                       include_diverged: bool = False) -> DetectionReport:
+                       true_size: np.ndarray | None = None,
+                       size_fraction: float = 0.5) -> DetectionReport:
     """The detection report of a threshold on held-out runs.
 
-    ``detection_report(alarm_sequence(score, threshold, ...), ...)``: run the chosen
-    threshold, e.g. ``FalseAlarmQuantile(...).select(calibration, time_s)``, on runs not
-    used for the calibration to check the false alarm rate it promised.
+    ``detection_report(alarm_sequence(score, threshold, ...), ...)`` (latched if
+    ``latch``): run the chosen threshold, e.g.
+    ``FalseAlarmQuantile(...).select(calibration, time_s)``, on runs not used for the
+    calibration to check the false alarm rate it promised.
 
     Parameters
     ----------
@@ -230,7 +332,9 @@ def evaluate_threshold(score: np.ndarray, time_s: np.ndarray, onset_s: np.ndarra
     threshold : float
     dwell_s, hysteresis
         As in :func:`~ehadata.metrics.decision.alarm_sequence`.
-    persist_s, status, diverged_at_s, active, true_size, size_fraction, include_diverged
+    latch : bool, default False
+        Once on, the alarm stays on.
+    arm_s, persist_s, status, diverged_at_s, active, true_size, size_fraction
         As in :func:`~ehadata.metrics.detection.detection_report`.
 
     Returns
@@ -239,7 +343,8 @@ def evaluate_threshold(score: np.ndarray, time_s: np.ndarray, onset_s: np.ndarra
     """
     alarm = alarm_sequence(score, threshold, dwell_s=dwell_s, time_s=time_s,
                            hysteresis=hysteresis)
+    if latch:
+        alarm = np.maximum.accumulate(alarm, axis=1)
     return detection_report(alarm, time_s, onset_s, status=status,
-                            diverged_at_s=diverged_at_s, persist_s=persist_s, active=active,
-                            true_size=true_size, size_fraction=size_fraction,
-                            include_diverged=include_diverged)
+                            diverged_at_s=diverged_at_s, arm_s=arm_s, persist_s=persist_s,
+                            active=active, true_size=true_size, size_fraction=size_fraction)

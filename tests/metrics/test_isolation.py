@@ -64,16 +64,18 @@ def test_isolation_time_by_hand():
     status = np.array([0, 0, 0, 1])
     div = np.array([np.nan, np.nan, np.nan, 3.0])
     r = isolation_report(iso, T, onset, truth, status=status, diverged_at_s=div)
+    # the diverged run is evaluated on its valid samples (before 3.0 s)
     np.testing.assert_array_equal(r.isolation_s, [3.0, np.nan, np.nan, 2.75])
     np.testing.assert_allclose(r.isolation_delay_s, [0.5, np.nan, np.nan, 0.15])
-    assert r.excluded_reason.tolist() == ["", "", "healthy", "diverged"]
-    assert (r.n_faulty, r.n_diverged, r.n_never_reached_onset) == (2, 1, 0)
-    assert r.isolation_rate == 0.5 and r.mean_isolation_delay_s == pytest.approx(0.5)
-    r = isolation_report(iso, T, onset, truth, persist_s=0.5, status=status,
-                         diverged_at_s=div, include_diverged=True)
+    assert r.excluded_reason.tolist() == ["", "", "healthy", ""]
+    assert (r.n_faulty, r.n_diverged, r.n_never_reached_onset) == (3, 1, 0)
+    assert r.isolation_rate == pytest.approx(2 / 3) and r.mean_isolation_delay_s == pytest.approx(0.325)
+    r = isolation_report(iso, T, onset, truth, persist_s=0.5, status=status, diverged_at_s=div)
     np.testing.assert_array_equal(r.isolation_s, [3.0, 2.75, np.nan, 2.75])
     assert r.isolation_rate == 1.0 and r.n_faulty == 3
     assert r.median_isolation_delay_s == pytest.approx(0.25)
+    r = isolation_report(iso, T, onset, truth, status=status, diverged_at_s=np.array([np.nan, np.nan, np.nan, 2.2]))
+    assert r.excluded_reason[3] == "never_reached_onset"
 
 
 def test_isolation_rejects_a_mis_shaped_class_array():

@@ -75,9 +75,9 @@ def test_degenerate_cases():
 T = 0.5 + 0.1 * np.arange(20)   # 0.5 ... 2.4 s
 
 
-def test_run_scores_use_the_window_after_onset_or_skip():
+def test_run_scores_use_the_window_after_onset_or_arming():
     s = np.zeros((4, 20))
-    s[0, 1] = 9.0          # healthy: transient at 0.6 s, skipped with skip_s = 0.2
+    s[0, 1] = 9.0          # healthy: transient at 0.6 s, before arming at arm_s = 0.2
     s[0, 10] = 2.0
     s[1, 3] = 9.0          # faulty, onset 1.0 s: the 9 before onset does not count
     s[1, 12:14] = 3.0
@@ -86,14 +86,14 @@ def test_run_scores_use_the_window_after_onset_or_skip():
     onset = np.array([np.nan, 1.0, 1.0, 1.0])
     status = np.array([0, 0, 1, 0])
     div = np.array([np.nan, np.nan, 0.5, np.nan])
-    rs = run_scores(s, T, onset, skip_s=0.2, status=status, diverged_at_s=div)
+    rs = run_scores(s, T, onset, arm_s=0.2, status=status, diverged_at_s=div)
     np.testing.assert_array_equal(rs.score[[0, 1, 3]], [2.0, 3.0, 4.0])
     np.testing.assert_allclose(rs.start_s, [0.7, 1.0, 1.0, 1.0])
     assert rs.excluded_reason.tolist() == ["", "", "never_reached_onset", ""]
-    rs = run_scores(s, T, onset, dwell_s=0.2, skip_s=0.2, status=status, diverged_at_s=div)
+    rs = run_scores(s, T, onset, dwell_s=0.2, arm_s=0.2, status=status, diverged_at_s=div)
     np.testing.assert_array_equal(rs.score[[0, 1, 3]], [0.0, 3.0, 0.0])
-    rs = run_scores(s, T, onset, skip_s=5.0)
-    assert rs.excluded_reason.tolist() == ["empty_window"] * 4
+    rs = run_scores(s, T, onset, arm_s=5.0, status=status, diverged_at_s=div)
+    assert rs.excluded_reason.tolist() == ["never_armed", "never_armed", "never_reached_onset", "never_armed"]
 
 
 def synthetic(n_runs=60, seed=3):
@@ -124,16 +124,34 @@ def test_sample_roc_labels_samples_by_the_active_flag():
 
 def test_sample_roc_points_are_the_tep_rates_of_the_alarm():
     s, onset = synthetic()
-    c = sample_roc(s, T, onset, dwell_s=0.2, drop_intermediate=False)
+    c = sample_roc(s, T, onset, dwell_s=0.2, arm_s=0.3, drop_intermediate=False)
     j = len(c.thresholds) // 2
     theta = np.nextafter(c.thresholds[j], -np.inf)  # alarm rule is score > theta
-    r = evaluate_threshold(s, T, onset, theta, dwell_s=0.2)
+    r = evaluate_threshold(s, T, onset, theta, dwell_s=0.2, arm_s=0.3)
     assert r.sample_false_alarm_rate == pytest.approx(c.fpr[j])
     assert r.sample_detection_rate == pytest.approx(c.tpr[j])
 
 
-@pytest.mark.parametrize("kwargs", [dict(), dict(dwell_s=0.2, hysteresis=0.5, persist_s=0.3),
-                                    dict(persist_s=0.0)])
+def test_sample_roc_ranks_the_dwell_applied_score_and_equals_sklearn():
+    s, onset = synthetic()
+    n = 3                                            # dwell 0.2 s at dt = 0.1 s: 2 samples -> ceil = 2
+    c = sample_roc(s, T, onset, dwell_s=0.25)        # 3 samples
+    level = np.full_like(s, -np.inf)
+    for k in range(n - 1, s.shape[1]):
+        level[:, k] = s[:, k - n + 1:k + 1].min(axis=1)
+    level[np.isinf(level)] = level[np.isfinite(level)].min() - 1.0   # same ranks; sklearn refuses inf
+    positive = (T[None, :] >= 1.3 - 1e-9) & ~np.isnan(onset)[:, None]
+    assert c.auc == pytest.approx(skm.roc_auc_score(positive.ravel(), level.ravel()), abs=1e-12)
+    assert c.auc != pytest.approx(skm.roc_auc_score(positive.ravel(), s.ravel()), abs=1e-6)
+    thin = sample_roc(s, T, onset, dwell_s=0.25, max_points=600)
+    every2 = np.arange(s.shape[1]) % 2 == 0
+    assert thin.n_positive + thin.n_negative == s[:, every2].size
+    assert thin.auc == pytest.approx(skm.roc_auc_score(positive[:, every2].ravel(), level[:, every2].ravel()),
+                                     abs=1e-12)
+
+
+@pytest.mark.parametrize("kwargs", [dict(), dict(dwell_s=0.2, hysteresis=0.5, latch=True),
+                                    dict(arm_s=0.3, persist_s=0.0)])
 def test_tradeoff_equals_threshold_by_threshold_reports(kwargs):
     s, onset = synthetic()
     s[5, 15:] = np.nan
@@ -141,17 +159,18 @@ def test_tradeoff_equals_threshold_by_threshold_reports(kwargs):
     status[5] = 1
     div = np.where(status == 1, T[15], np.nan)
     thresholds = np.array([4.0, 0.5, 1.5, 2.5, 3.0, 10.0])
-    curve = delay_far_tradeoff(s, T, onset, thresholds=thresholds, status=status,
-                               diverged_at_s=div, include_diverged=True, **kwargs)
+    curve = delay_far_tradeoff(s, T, onset, thresholds=thresholds, status=status, diverged_at_s=div,
+                               **{k: v for k, v in kwargs.items() if k in ("dwell_s", "arm_s")})
     for g, theta in enumerate(thresholds):
-        r = evaluate_threshold(s, T, onset, theta, status=status, diverged_at_s=div,
-                               include_diverged=True, **kwargs)
-        for name in ("false_alarm_rate_per_run", "false_alarms_per_hour",
-                     "missed_detection_rate", "mean_detection_delay_s",
-                     "median_detection_delay_s"):
-            np.testing.assert_equal(getattr(curve, name)[g], getattr(r, name), err_msg=name)
+        r = evaluate_threshold(s, T, onset, theta, status=status, diverged_at_s=div, **kwargs)
+        for name, attr in (("detected", "detected_fraction"), ("false_alarm", "false_alarm_fraction"),
+                           ("missed", "missed_fraction"), ("healthy_false_alarm_rate",) * 2,
+                           ("false_alarms_per_hour",) * 2, ("delay_mean_s",) * 2, ("delay_median_s",) * 2,
+                           ("delay_p90_s",) * 2):
+            np.testing.assert_allclose(getattr(curve, name)[g], getattr(r, attr), rtol=1e-12, err_msg=name)
     assert (curve.n_healthy, curve.n_faulty, curve.n_excluded) == (30, 30, 0)
-    assert curve.missed_detection_rate[-1] == 1.0
+    assert curve.missed[-1] == 1.0
+    np.testing.assert_allclose(curve.detected + curve.false_alarm + curve.missed, 1.0)
 
 
 def test_detection_probability_bins_and_wilson_intervals():

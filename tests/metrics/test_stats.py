@@ -76,3 +76,18 @@ def test_rank_diagnosers_orders_by_estimate_with_paired_intervals():
     with pytest.raises(ConfigError, match=r"^values\['ndo'\] must be an array shaped \(200,\)"):
         rank_diagnosers({"tde": values["tde"], "ndo": values["ndo"][:10]},
                         higher_is_better=True, rng=0)
+
+
+def test_equal_estimates_share_a_rank_and_p_best_decides_the_order():
+    same = np.array([1, 1, 0, 1, 0, 1, 1, 0, 1, 1], dtype=float)
+    other = np.array([1, 0, 1, 1, 1, 0, 1, 1, 0, 1], dtype=float)   # same mean 0.7, other runs
+    worse = np.array([0, 0, 0, 1, 0, 0, 1, 0, 0, 0], dtype=float)
+    values = {"c": worse, "a": same, "b": same.copy(), "d": other}
+    ranking = rank_diagnosers(values, higher_is_better=True, rng=1, n_resamples=500)
+    assert {r.name: r.rank for r in ranking} == {"a": 1, "b": 1, "d": 1, "c": 4}
+    tied = [r for r in ranking if r.rank == 1]
+    assert [r.p_best for r in tied] == sorted((r.p_best for r in tied), reverse=True)
+    by_name = {r.name: r for r in ranking}
+    assert by_name["a"].p_best == by_name["b"].p_best         # identical runs share P(best) exactly
+    assert ranking[-1].name == "c"
+    assert sum(r.p_best for r in ranking) == pytest.approx(1.0)

@@ -105,7 +105,7 @@ def test_far_quantile_holds_on_held_out_runs():
     held_out = healthy_scores(2000, 12)
     report = evaluate_threshold(held_out, T, np.full(2000, np.nan), theta, dwell_s=0.05)
     tol = 3 * np.sqrt(2 * 0.01 * 0.99 / 2000)
-    assert abs(report.false_alarm_rate_per_run - 0.01) <= tol
+    assert abs(report.healthy_false_alarm_rate - 0.01) <= tol
     assert report.n_healthy == 2000 and report.n_excluded == 0
 
 
@@ -115,4 +115,43 @@ def test_evaluate_threshold_is_alarm_sequence_then_detection_report():
     onset = np.array([np.nan, np.nan, 0.8, 0.8])
     r = evaluate_threshold(s, T, onset, 4.0, dwell_s=0.02)
     np.testing.assert_allclose(r.detection_delay_s[2:], [0.01, 0.01])
-    assert r.missed_detection_rate == 0.0
+    assert r.missed_fraction == 0.0
+
+
+def test_residual_rules_refuse_bounded_scores():
+    from ehadata.metrics import check_rule_applies
+
+    for rule in (ThesisMargin(), KSigma()):
+        check_rule_applies(rule, "residual", "'fdtde-stored'")
+        check_rule_applies(rule, "signed-residual", "'ndo-replay'")
+        with pytest.raises(NotApplicableError, match=r"assumes an unbounded residual; the score of "
+                                                     r"'random-forest' is a probability in \[0, 1\]"):
+            check_rule_applies(rule, "probability", "'random-forest'")
+        with pytest.raises(NotApplicableError, match="isolation-forest anomaly score"):
+            check_rule_applies(rule, "anomaly-score", "'iforest'")
+    check_rule_applies(FalseAlarmQuantile(), "probability", "'random-forest'")
+    with pytest.raises(ConfigError, match="score_kind must be one of residual"):
+        check_rule_applies(Fixed(value=1.0), "odds", "'x'")
+
+
+def test_certifiable_targets_and_the_default_target():
+    from ehadata.metrics import alarm_level, check_certifiable, default_target_far, smallest_certifiable_far
+
+    assert smallest_certifiable_far(6) == 1 / 7
+    check_certifiable(1 / 7, 6, "run")
+    with pytest.raises(NotApplicableError, match=r"^a target false-alarm rate of 0.01 per run \(--far\) is "
+                                                 r"impossible with 6 healthy calibration runs: the lowest "
+                                                 r"they can certify is 1/\(n\+1\) = 0.143$"):
+        check_certifiable(0.01, 6, "run")
+    assert default_target_far(6) == 1 / 7 and default_target_far(99) == 0.01 and default_target_far(500) == 0.01
+    # the default target at n = 6 selects the largest calibration peak
+    s = healthy_scores(6, 5)
+    peaks = alarm_level(s, dwell_s=0.02, time_s=T).max(axis=1)
+    assert FalseAlarmQuantile(target_far=default_target_far(6), dwell_s=0.02).select(s, T) == peaks.max()
+
+
+def test_rules_say_what_they_do():
+    assert Fixed(value=2.5).describe() == "fixed threshold 2.5"
+    assert ThesisMargin(margin=1.5).describe() == "thesis margin 1.5 x max |score| of the healthy calibration runs"
+    assert "at most 0.05 of the calibration healthy runs" in FalseAlarmQuantile(target_far=0.05).describe()
+    assert KSigma(k=3).describe() == "k-sigma: mean + 3 std of the healthy calibration samples"
