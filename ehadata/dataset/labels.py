@@ -1,7 +1,11 @@
 """Label columns of runs, from their plans (class, split, seed) and their simulation results.
 
-See :data:`ehadata.dataset.schema.LABELS` for the columns. The *first fault* of a run is the
-first entry of its scenario's fault list (base faults, then the class's faults).
+See :data:`ehadata.dataset.schema.LABELS` for the columns. The run's onset ``onset_s`` is the
+*earliest* onset of its faults, and ``magnitude``, ``end_s`` and ``alpha_per_s`` describe the
+fault with that onset (the *earliest fault*: the first listed among those with the earliest
+onset), whatever the order of the scenario's fault list; the per-fault columns keep every
+fault. :func:`fault_labels` computes these per-run fault labels from a list of faults; the
+generator (:func:`run_labels`) and :meth:`ehadata.diagnosers.Runs.from_result` both call it.
 """
 
 from __future__ import annotations
@@ -28,6 +32,35 @@ def _alpha(fault) -> float:
 
 def _end(fault) -> float:
     return math.nan if fault.end_s is None else float(fault.end_s)
+
+
+def earliest_fault(faults):
+    """The fault with the earliest onset (the first listed among ties), or None without faults."""
+    return min(faults, key=lambda f: f.onset_s, default=None)
+
+
+def fault_labels(faults) -> dict:
+    """Per-run fault labels of a run with the faults ``faults`` (a scenario's fault list).
+
+    Returns
+    -------
+    dict
+        ``fault_kinds`` (str, kinds joined by ``+`` in list order, ``""`` when healthy),
+        ``n_faults`` (int), ``component`` (str), and of the earliest fault
+        (:func:`earliest_fault`): ``onset_s``, ``magnitude``, ``end_s`` (NaN when it persists)
+        and ``alpha_per_s`` (its leakage rate alpha, NaN when it is not a leakage); the
+        floats are NaN for a healthy run.
+    """
+    first = earliest_fault(faults)
+    return {
+        "fault_kinds": "+".join(f.kind for f in faults),
+        "n_faults": len(faults),
+        "component": _component(faults),
+        "onset_s": math.nan if first is None else float(first.onset_s),
+        "magnitude": math.nan if first is None else float(first.magnitude),
+        "end_s": math.nan if first is None else _end(first),
+        "alpha_per_s": math.nan if first is None else _alpha(first),
+    }
 
 
 def run_labels(plans: Sequence[RunPlan], result: SimulationResult) -> dict[str, np.ndarray]:
@@ -61,16 +94,8 @@ def run_labels(plans: Sequence[RunPlan], result: SimulationResult) -> dict[str, 
         faults = sc.faults
         out["fault_class"][i] = plan.fault_class
         out["split"][i] = plan.split
-        out["component"][i] = _component(faults)
-        out["fault_kinds"][i] = "+".join(f.kind for f in faults)
-        out["n_faults"][i] = len(faults)
-        if faults:
-            first = faults[0]
-            out["magnitude"][i] = first.magnitude
-            out["onset_s"][i] = first.onset_s
-            out["end_s"][i] = _end(first)
-        leaks = [f for f in faults if f.kind == "leakage"]
-        out["alpha_per_s"][i] = _alpha(leaks[0]) if leaks else math.nan
+        for key, value in fault_labels(faults).items():
+            out[key][i] = value
         out["seed"][i] = plan.noise_seed
         out["status"][i] = result.status[i]
         out["diverged_at_s"][i] = result.diverged_at_s[i]

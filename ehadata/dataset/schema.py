@@ -29,7 +29,7 @@ import numpy as np
 from ehadata.result import SignalSpec
 
 SCHEMA = "ehadata-dataset"
-SCHEMA_VERSION = 1
+SCHEMA_VERSION = 2
 #: Lowest and highest HDF5 file-format versions used: HDF5 1.10 tools read the files.
 LIBVER = ("earliest", "v110")
 #: gzip level: level 1 is twice as fast as the default 4 and compresses within a few percent.
@@ -96,14 +96,15 @@ LABELS = (
                 description="kinds of the run's faults joined by '+', empty when healthy"),
     LabelColumn(name="n_faults", kind="int32", units="1", description="number of faults of the run"),
     LabelColumn(name="magnitude", kind="float64", units=_MAG,
-                description="steady magnitude of the first fault (ct0, 1 - nu_final, bias_v or "
-                            "steady sensor bias); NaN when healthy"),
+                description="steady magnitude of the earliest fault, the one at onset_s (ct0, "
+                            "1 - nu_final, bias_v or steady sensor bias); NaN when healthy"),
     LabelColumn(name="alpha_per_s", kind="float64", units="1/s",
-                description="evolution rate alpha of the first leakage fault (3.9); NaN if none"),
+                description="evolution rate alpha (3.9) of the earliest fault when it is a leakage; "
+                            "NaN otherwise"),
     LabelColumn(name="onset_s", kind="float64", units="s",
-                description="onset of the first fault; NaN when healthy"),
+                description="earliest onset of the run's faults; NaN when healthy"),
     LabelColumn(name="end_s", kind="float64", units="s",
-                description="end of the first fault; NaN when it persists or when healthy"),
+                description="end of the earliest fault; NaN when it persists or when healthy"),
     LabelColumn(name="seed", kind="int64", units="1",
                 description="noise seed given to the simulator (the scenario's seed)"),
     LabelColumn(name="status", kind="int8", units="1",
