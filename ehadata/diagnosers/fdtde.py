@@ -50,6 +50,7 @@ from ehadata import _jit  # noqa: F401  (interleaves the loops compiled below; s
 from ehadata.controllers.ch4 import C_ARM, C_MU, N_COMMON_S, S_CHI0, S_X3_PREV, _Ch4Base, front_end
 from ehadata.controllers.ch4 import Ch4Proposed
 from ehadata.diagnosers.base import Diagnoser
+from ehadata.diagnosers.replay import alive, check_replay_finite
 from ehadata.diagnosers.runs import Runs
 from ehadata.errors import bad_value
 from ehadata.params import PlantParameters
@@ -254,6 +255,8 @@ class FdtdeReplay(Diagnoser):
         out = np.empty_like(ypos)
         params, init = self._params(runs)
         _replay(params, init, ypos, ypres, u, out)
+        check_replay_finite(self.name, out, alive(np.stack([ypos, ypres, u], axis=2)), runs,
+                            np.ones(len(runs), dtype=np.int64))
         return out
 
     def _score_channels(self, runs: Runs) -> np.ndarray:

@@ -246,6 +246,7 @@ class IsolationForestDetector(_Windowed):
 
     name = "iforest"
     summary = "isolation forest on windowed features"
+    score_kind = "anomaly-score"
 
     def __init__(self, *, n_estimators: int = 100, **kwargs) -> None:
         super().__init__(**kwargs)
@@ -285,6 +286,7 @@ class RandomForestIsolator(_Windowed):
     name = "random-forest"
     summary = "random forest on windowed features (detection 1 - P(healthy), isolation)"
     isolating = True
+    score_kind = "probability"
 
     def __init__(self, *, n_estimators: int = 100, max_depth: int | None = 12, **kwargs) -> None:
         super().__init__(**kwargs)
@@ -316,6 +318,15 @@ class RandomForestIsolator(_Windowed):
     def _combine(self, channel_scores: np.ndarray) -> np.ndarray:
         p = channel_scores[:, :, 0]
         return np.where(np.isneginf(p), -np.inf, 1.0 - p)
+
+    def isolation_vocabulary(self) -> tuple[str, ...]:
+        """``classes_``: ``"healthy"`` and the fault classes seen in training."""
+        self._check_fitted("classes_")
+        return tuple(str(c) for c in self.classes_)
+
+    def true_class(self, runs: Runs) -> np.ndarray:
+        """The campaign ``fault_class`` of every run (a class absent from training is outside the vocabulary)."""
+        return np.asarray(runs.labels["fault_class"]).astype(str)
 
     def predict_class(self, runs: Runs) -> np.ndarray:
         """``"healthy"`` until the alarm, then the most probable faulty class."""

@@ -28,6 +28,23 @@ the first stored sample. The command stored at sample k is the one held over
 ``[t_k, t_k+1)``; at a recording interval coarser than the controller's it stands for the
 command over the whole interval.
 
+Sub-stepping. The observers are discrete-time at the controller's sample time and are not
+stable at much coarser steps (the NUIO bank's RK4 has poles up to about 1.9e3 1/s with the
+printed gains, the ESO and NDO-2 Euler steps poles of 150 and 200 1/s). Each replay
+therefore runs at a step of at most ``h``: ``max_step_s`` when given, else
+``2 / max |lambda|`` for the NUIOs (RK4) and ``1 / max |lambda|`` for the ESOs and NDO 2
+(Euler), ``lambda`` the poles of the run's observer gains
+(:func:`ehadata.diagnosers.replay.stable_step_s`). A recorded interval ``T > h`` is split
+into ``m = ceil(T / h)`` steps, the measurement interpolated linearly between the two
+recorded samples, the recorded command held. At the controller rate, and at any interval
+up to ``h`` (1 ms for the printed NUIOs), ``m = 1`` and the replay is the computation it
+was before, the loop's own one at the controller rate. A record coarser than the plant's
+fastest dynamics (the hydraulic mode near 280 Hz) cannot give back the in-loop observer
+exactly: the sub-stepped replay is stable and decides like the controller-rate one, but
+its estimates differ where the record does not resolve the signals. A replay whose output
+goes non-finite while its inputs are finite raises :class:`~ehadata.errors.NotApplicableError`
+naming the run, the time and the step.
+
 Exactness. NUIO, ESO and the RLS estimate ``nu_hat`` depend only on measurements and
 commands: their replays equal the stored signals. NDO 2 in the loop is driven also by the
 controller's compensated error ``z3`` (the proof's cross term) and by the effectiveness the
@@ -51,19 +68,26 @@ from ehadata import _jit  # noqa: F401  (interleaves the loops compiled below; s
 from ehadata.controllers.ch5 import _Ch5Base
 from ehadata.controllers.ch6 import _Ch6Base
 from ehadata.diagnosers.base import Diagnoser
+from ehadata.diagnosers.replay import alive as _alive
+from ehadata.diagnosers.replay import check_replay_finite, replay_steps, stable_step_s
 from ehadata.diagnosers.runs import HEALTHY, Runs
 from ehadata.errors import bad_value
 from ehadata.observers.eso import ES_PHI1, ES_PHI2, EsoGains, eso_initial_state, eso_parameters, eso_update
 from ehadata.observers.ndo import RLS_SIZE, g3, ndo2_step, rls_loe_update
-from ehadata.observers.nuio import (N_NUIO_OUT, NO_FHAT, NO_ISO, NuioBank, nuio_bank_initial_state,
-                                    nuio_bank_update)
+from ehadata.observers.nuio import (N_NUIO_OUT, NO_FHAT, NO_ISO, NP_OBS, OBS_F, OBS_WIDTH, NuioBank,
+                                    nuio_bank_initial_state, nuio_bank_update)
 from ehadata.params import PlantParameters
 
 MEASURED = ("measured_position_m", "measured_velocity_m_s", "measured_load_pressure_pa")
 COMMAND = "valve_voltage_v"
 #: Fault classes of the bank's isolated codes 1, 2, 3 (sensor of the NUIO), and code 4.
 NUIO_CLASSES = ("sensor_position", "sensor_velocity", "sensor_pressure")
-UNISOLABLE = "unisolable"
+#: The bank's code 4 (several sensors, or none isolable), and the true class of a run with
+#: faults on several sensors.
+MULTIPLE = "multiple"
+#: True class of a faulty run without a sensor fault: the bank, which isolates sensor faults,
+#: cannot name it.
+ACTUATOR = "actuator"
 #: Ground truth of the bank's fault estimates f_hat_s1..3 (sensor faults f_s of (6.2)).
 SENSOR_TRUTH = ("truth_position_sensor_fault_m", "truth_velocity_sensor_fault_m_s", "truth_pressure_sensor_fault_pa")
 #: Ground truth of the RLS loss-of-effectiveness estimate 1 - nu_hat.
@@ -118,11 +142,13 @@ class _HealthyScaled(Diagnoser):
 
 # ====================================================================== NUIO bank (chapter 6)
 @nb.njit(cache=True)
-def _nuio_kernel(params, state0, y, u, out):
+def _nuio_kernel(params, state0, y, u, steps, out):
     n_runs, n_t = y.shape[0], y.shape[1]
+    yj = np.empty(3)
     for r in range(n_runs):
         p = params[r]
         s = state0[r].copy()
+        m = steps[r]
         dead = False
         for k in range(n_t):
             if not dead:
@@ -132,7 +158,21 @@ def _nuio_kernel(params, state0, y, u, out):
             if dead:
                 out[r, k, :] = np.nan
                 continue
-            nuio_bank_update(p, s, y[r, k], u[r, k - 1] if k > 0 else 0.0, out[r, k], k > 0)
+            if k == 0 or m == 1:
+                nuio_bank_update(p, s, y[r, k], u[r, k - 1] if k > 0 else 0.0, out[r, k], k > 0)
+                continue
+            # m replay steps over the recorded interval: y interpolated, u held
+            for j in range(1, m):
+                for c in range(3):
+                    yj[c] = y[r, k - 1, c] + (j / m) * (y[r, k, c] - y[r, k - 1, c])
+                nuio_bank_update(p, s, yj, u[r, k - 1], out[r, k], True)
+            nuio_bank_update(p, s, y[r, k], u[r, k - 1], out[r, k], True)
+
+
+def _nuio_poles(params: np.ndarray) -> np.ndarray:
+    """Eigenvalues of the three NUIOs' linear dynamics ``F = H A_g - K S`` [1/s]."""
+    return np.concatenate([np.linalg.eigvals(params[o + OBS_F:o + OBS_F + 16].reshape(4, 4))
+                           for o in (NP_OBS + i * OBS_WIDTH for i in range(3))])
 
 
 class NuioReplay(Diagnoser):
@@ -151,9 +191,12 @@ class NuioReplay(Diagnoser):
     bank_dwell_s, release_fraction : float, optional
         Persistence and hysteresis of the bank's alarms (which gate its isolation).
     substeps : int, optional
-        RK4 steps per recorded sample; default in-loop, else 1.
+        RK4 steps per replay step; default in-loop, else 1.
     compensate_position_inputs : bool, optional
         SPEC §5.4.8 (iii); default in-loop, else False.
+    max_step_s : float, optional
+        Longest replay step [s] (module docstring); default ``2 / max |lambda|`` of the
+        bank's poles (about 1 ms with the printed gains).
     plant : PlantParameters, optional
         The observers' model; default each run's nominal plant.
     **common
@@ -168,7 +211,7 @@ class NuioReplay(Diagnoser):
     def __init__(self, *, design: str | None = None, thresholds_si=None, isolation_thresholds=None,
                  bank_dwell_s: float | None = None, release_fraction: float | None = None,
                  substeps: int | None = None, compensate_position_inputs: bool | None = None,
-                 plant: PlantParameters | None = None, **common) -> None:
+                 max_step_s: float | None = None, plant: PlantParameters | None = None, **common) -> None:
         super().__init__(**common)
         self.design = design
         self.thresholds_si = thresholds_si
@@ -177,6 +220,7 @@ class NuioReplay(Diagnoser):
         self.release_fraction = release_fraction
         self.substeps = substeps
         self.compensate_position_inputs = compensate_position_inputs
+        self.max_step_s = max_step_s
         self.plant = plant
 
     @property
@@ -204,17 +248,23 @@ class NuioReplay(Diagnoser):
         """The replayed bank outputs, ``(n_runs, n_time, N_NUIO_OUT)``, layout ``NO_*`` (SI)."""
         self.check_applicable(runs)
         y, u = _measurements(runs)
-        ts = runs.dt_s
+        scens = [runs.scenario(i) for i in range(len(runs))]
+        banks = [self.bank(sc) for sc in scens]
+        plants = [self.plant if self.plant is not None else sc.plant for sc in scens]
+        steps = replay_steps(runs, self.max_step_s, self.name,
+                             [stable_step_s(_nuio_poles(b.parameters(pl, runs.dt_s)), 2.0)
+                              for b, pl in zip(banks, plants)])
         params, state0, self._mu = [], [], []
-        for i in range(len(runs)):
-            sc = runs.scenario(i)
-            b = self.bank(sc)
-            p = b.parameters(self.plant if self.plant is not None else sc.plant, ts)
+        for i, (b, pl) in enumerate(zip(banks, plants)):
+            p = b.parameters(pl, runs.dt_s / steps[i])
             params.append(p)
-            state0.append(nuio_bank_initial_state(p, sc.initial_measurement()))
+            state0.append(nuio_bank_initial_state(p, scens[i].initial_measurement()))
             self._mu.append(b.thresholds_si)
         out = np.empty(y.shape[:2] + (N_NUIO_OUT,))
-        _nuio_kernel(np.ascontiguousarray(np.stack(params)), np.ascontiguousarray(np.stack(state0)), y, u, out)
+        _nuio_kernel(np.ascontiguousarray(np.stack(params)), np.ascontiguousarray(np.stack(state0)), y, u, steps,
+                     out)
+        check_replay_finite(self.name, out[:, :, NO_FHAT:NO_FHAT + 3], _alive(np.concatenate([y, u[:, :, None]], 2)),
+                            runs, steps)
         return out
 
     def fault_estimates(self, runs: Runs) -> np.ndarray:
@@ -231,11 +281,29 @@ class NuioReplay(Diagnoser):
         mu = np.array(self._mu, dtype=np.float64)          # (n_runs, 3)
         return np.abs(f) / mu[:, None, :]
 
+    def isolation_vocabulary(self) -> tuple[str, ...]:
+        """``healthy``, the three sensors and ``multiple`` (the bank's code 4)."""
+        return (HEALTHY, *NUIO_CLASSES, MULTIPLE)
+
+    def true_class(self, runs: Runs) -> np.ndarray:
+        """The class of each run in the bank's vocabulary, from its fault kinds.
+
+        ``healthy`` without faults; the sensor of the run's sensor faults when they are all
+        on one sensor; ``multiple`` when they are on several sensors; ``actuator`` (outside
+        the vocabulary: the bank cannot name it) for a faulty run without sensor faults.
+        """
+        out = []
+        for kinds in runs.fault_kinds():
+            sensors = sorted({k for k in kinds if k in NUIO_CLASSES})
+            out.append(HEALTHY if not kinds else ACTUATOR if not sensors else
+                       sensors[0] if len(sensors) == 1 else MULTIPLE)
+        return np.array(out, dtype=str)
+
     def predict_class(self, runs: Runs) -> np.ndarray:
         """``"healthy"`` until the alarm; then the bank's isolated sensor [DEF-23].
 
         Code 4 of the bank (several alarmed NUIOs consistent, or none) gives
-        ``"unisolable"``; while the bank itself has no alarm, the channel with the largest
+        ``"multiple"``; while the bank itself has no alarm, the channel with the largest
         score is taken.
         """
         self._check_fitted("threshold_")
@@ -245,18 +313,20 @@ class NuioReplay(Diagnoser):
         alarm = self.decide(self._arm(self._combine(ch), runs), runs.time_s).astype(bool)
         code = np.nan_to_num(out[:, :, NO_ISO], nan=0.0).astype(np.int64)
         best = np.array(NUIO_CLASSES)[np.argmax(np.nan_to_num(ch, nan=-1.0, neginf=-1.0), axis=2)]
-        names = np.array(["", *NUIO_CLASSES, UNISOLABLE], dtype=object)
+        names = np.array(["", *NUIO_CLASSES, MULTIPLE], dtype=object)
         cls = np.where(code == 0, best, names[np.clip(code, 0, 4)]).astype(str)
         return np.where(alarm, cls, HEALTHY)
 
 
 # ====================================================================== ESOs (chapter 6)
 @nb.njit(cache=True)
-def _eso_kernel(params, state0, y, u, out):
+def _eso_kernel(params, state0, y, u, steps, out):
     n_runs, n_t = y.shape[0], y.shape[1]
+    yj = np.empty(3)
     for r in range(n_runs):
         p = params[r]
         s = state0[r].copy()
+        m = steps[r]
         dead = False
         for k in range(n_t):
             if not dead and (y[r, k, 1] != y[r, k, 1] or y[r, k, 2] != y[r, k, 2]):
@@ -265,6 +335,11 @@ def _eso_kernel(params, state0, y, u, out):
                 out[r, k, :] = np.nan
                 continue
             if k > 0:
+                # m replay steps over the recorded interval: y interpolated, u held
+                for j in range(1, m):
+                    for c in range(3):
+                        yj[c] = y[r, k - 1, c] + (j / m) * (y[r, k, c] - y[r, k - 1, c])
+                    eso_update(p, s, yj, u[r, k - 1])
                 eso_update(p, s, y[r, k], u[r, k - 1])
             out[r, k, 0] = s[ES_PHI1]
             out[r, k, 1] = s[ES_PHI2]
@@ -281,6 +356,10 @@ class EsoReplay(_HealthyScaled):
     scale_quantile : float, default 0.999
         Quantile of each channel over the healthy training runs (from ``arm_s`` on) that
         :meth:`fit` divides the channel by.
+    max_step_s : float, optional
+        Longest replay step [s] (module docstring); default ``1 / max |lambda|`` of the ESO
+        error dynamics ``s^2 + r1 eps1 s + r2 eps1^2`` and ``s^2 + r3 eps2 s + r4 eps2^2``
+        (6.7 ms with the thesis's gains).
     plant : PlantParameters, optional
         The observers' model; default each run's nominal plant.
     **common
@@ -293,12 +372,13 @@ class EsoReplay(_HealthyScaled):
     def __init__(self, *, r1: float | None = None, r2: float | None = None, r3: float | None = None,
                  r4: float | None = None, bandwidth1_per_s: float | None = None,
                  bandwidth2_per_s: float | None = None, scale_quantile: float = 0.999,
-                 plant: PlantParameters | None = None, **common) -> None:
+                 max_step_s: float | None = None, plant: PlantParameters | None = None, **common) -> None:
         super().__init__(**common)
         self.r1, self.r2, self.r3, self.r4 = r1, r2, r3, r4
         self.bandwidth1_per_s = bandwidth1_per_s
         self.bandwidth2_per_s = bandwidth2_per_s
         self.scale_quantile = scale_quantile
+        self.max_step_s = max_step_s
         self.plant = plant
 
     @property
@@ -321,14 +401,19 @@ class EsoReplay(_HealthyScaled):
         """Signed replayed ``phi1_hat`` [m/s^2] and ``phi2_hat`` [Pa/s], ``(n_runs, n_time, 2)``."""
         self.check_applicable(runs)
         y, u = _measurements(runs)
-        ts = runs.dt_s
+        gains = [self.gains(runs.scenario(i)) for i in range(len(runs))]
+        poles = [np.r_[np.roots([1.0, g.r1 * g.bandwidth1_per_s, g.r2 * g.bandwidth1_per_s ** 2]),
+                       np.roots([1.0, g.r3 * g.bandwidth2_per_s, g.r4 * g.bandwidth2_per_s ** 2])] for g in gains]
+        steps = replay_steps(runs, self.max_step_s, self.name, [stable_step_s(p, 1.0) for p in poles])
         params, state0 = [], []
         for i in range(len(runs)):
             sc = runs.scenario(i)
-            params.append(eso_parameters(self.gains(sc), self.plant if self.plant is not None else sc.plant, ts))
+            params.append(eso_parameters(gains[i], self.plant if self.plant is not None else sc.plant,
+                                         runs.dt_s / steps[i]))
             state0.append(eso_initial_state(sc.initial_measurement()))
         out = np.empty(y.shape[:2] + (2,))
-        _eso_kernel(np.ascontiguousarray(np.stack(params)), np.ascontiguousarray(np.stack(state0)), y, u, out)
+        _eso_kernel(np.ascontiguousarray(np.stack(params)), np.ascontiguousarray(np.stack(state0)), y, u, steps, out)
+        check_replay_finite(self.name, out, _alive(np.concatenate([y[:, :, 1:], u[:, :, None]], 2)), runs, steps)
         return out
 
     def _raw_channels(self, runs: Runs) -> np.ndarray:
@@ -336,15 +421,27 @@ class EsoReplay(_HealthyScaled):
 
 
 # ====================================================================== NDO 2 + RLS (chapter 5)
+@nb.njit(cache=True, inline="always")
+def _lerp(a, b, j, m):
+    """``a + (j/m)(b - a)``, exactly ``a`` at ``j = 0`` and ``b`` at ``j = m``."""
+    if j == 0:
+        return a
+    if j == m:
+        return b
+    return a + (j / m) * (b - a)
+
+
 @nb.njit(cache=True)
-def _ndo_kernel(pv, vel, pres, u, z3, out):
+def _ndo_kernel(pv, vel, pres, u, z3, steps, out):
     """Columns of ``out``: phi2_hat [m/s^3], nu_hat [1]; pv rows: b/m, w_a, p_a, p_b, p_c,
-    P_s, L2, T, forgetting, ridge."""
+    P_s, L2, replay step, forgetting per replay step, ridge; ``steps[r]`` replay steps per
+    recorded interval (velocity and pressure interpolated, command and z3 held)."""
     n_runs, n_t = vel.shape
     stats = np.zeros(RLS_SIZE)
     for r in range(n_runs):
         w_a, p_a, p_b, p_c, p_s = pv[r, 1], pv[r, 2], pv[r, 3], pv[r, 4], pv[r, 5]
         l2, ts, lam, ridge = pv[r, 6], pv[r, 7], pv[r, 8], pv[r, 9]
+        m = steps[r]
         stats[:] = 0.0
         chi2 = 0.0
         nu = 1.0
@@ -356,19 +453,22 @@ def _ndo_kernel(pv, vel, pres, u, z3, out):
                 out[r, k, 0] = np.nan
                 out[r, k, 1] = np.nan
                 continue
-            x2 = vel[r, k]
             x3 = w_a * pres[r, k]
             if k == 0:
                 chi2 = -l2 * x3
             else:
-                x2p = vel[r, k - 1]
-                x3p = w_a * pres[r, k - 1]
                 up = u[r, k - 1]
-                g3u = g3(w_a, p_a, p_s, pres[r, k - 1], up) * up
-                chi2 = ndo2_step(chi2, x2p, x3p, z3[r, k - 1], g3u, w_a, p_b, p_c, l2, ts)
-                phi3p = -p_c * x3p - w_a * p_b * x2p
-                phi3 = -p_c * x3 - w_a * p_b * x2
-                nu = rls_loe_update(stats, x3p, x3, phi3p, phi3, g3u, ts, lam, ridge)
+                for j in range(1, m + 1):
+                    x2a = _lerp(vel[r, k - 1], vel[r, k], j - 1, m)
+                    pa_ = _lerp(pres[r, k - 1], pres[r, k], j - 1, m)
+                    x2b = _lerp(vel[r, k - 1], vel[r, k], j, m)
+                    x3a = w_a * pa_
+                    x3b = w_a * _lerp(pres[r, k - 1], pres[r, k], j, m)
+                    g3u = g3(w_a, p_a, p_s, pa_, up) * up
+                    chi2 = ndo2_step(chi2, x2a, x3a, z3[r, k - 1], g3u, w_a, p_b, p_c, l2, ts)
+                    phi3p = -p_c * x3a - w_a * p_b * x2a
+                    phi3 = -p_c * x3b - w_a * p_b * x2b
+                    nu = rls_loe_update(stats, x3a, x3b, phi3p, phi3, g3u, ts, lam, ridge)
             out[r, k, 0] = chi2 + l2 * x3
             out[r, k, 1] = nu
 
@@ -397,6 +497,8 @@ class NdoReplay(_HealthyScaled):
         ``z3_m_s2`` (reproduces the in-loop NDO 2; needs that signal).
     scale_quantile : float, default 0.999
         Healthy quantile each channel is divided by.
+    max_step_s : float, optional
+        Longest replay step [s] (module docstring); default ``1 / L2`` (5 ms at L2 = 200).
     plant : PlantParameters, optional
         Nominal model; default each run's nominal plant.
     **common
@@ -404,13 +506,16 @@ class NdoReplay(_HealthyScaled):
     """
 
     name = "ndo-replay"
+    score_kind = "signed-residual"
     summary = "chapter-5 NDO-2 bias residual and RLS 1 - nu_hat recomputed offline (5.22), healthy-scaled"
     size_quantities = (LOE_TRUTH,)
 
     def __init__(self, *, l2_per_s: float | None = None, loe_window_s: float | None = None,
                  loe_ridge: float | None = None, bias_window_s=None, ndo_error_feedback: str = "zero",
-                 scale_quantile: float = 0.999, plant: PlantParameters | None = None, **common) -> None:
+                 scale_quantile: float = 0.999, max_step_s: float | None = None,
+                 plant: PlantParameters | None = None, **common) -> None:
         super().__init__(**common)
+        self.max_step_s = max_step_s
         self.l2_per_s = l2_per_s
         self.loe_window_s = loe_window_s
         self.loe_ridge = loe_ridge
@@ -463,17 +568,20 @@ class NdoReplay(_HealthyScaled):
         u = np.ascontiguousarray(runs.signal(COMMAND), dtype=np.float64)
         z3 = (np.ascontiguousarray(runs.signal("z3_m_s2"), dtype=np.float64)
               if self.ndo_error_feedback == "stored" else np.zeros_like(vel))
-        ts = runs.dt_s
+        settings = [self._settings(runs.scenario(i)) for i in range(len(runs))]
+        steps = replay_steps(runs, self.max_step_s, self.name, [stable_step_s([st[0]], 1.0) for st in settings])
         rows, windows = [], []
         for i in range(len(runs)):
             sc = runs.scenario(i)
             nom = self.plant if self.plant is not None else sc.plant
-            l2, win, ridge, t0, t1 = self._settings(sc)
+            l2, win, ridge, t0, t1 = settings[i]
+            ts = runs.dt_s / steps[i]
             rows.append([nom.b_over_m, nom.w_a, nom.p_a, nom.p_b, nom.p_c, nom.supply_pressure_pa,
                          l2, ts, math.exp(-ts / win), ridge])
             windows.append((t0, t1))
         out = np.empty(vel.shape + (2,))
-        _ndo_kernel(np.array(rows, dtype=np.float64), vel, pres, u, z3, out)
+        _ndo_kernel(np.array(rows, dtype=np.float64), vel, pres, u, z3, steps, out)
+        check_replay_finite(self.name, out, _alive(np.stack([vel, pres, u], axis=2)), runs, steps)
         phi2 = out[:, :, 0]
         t = runs.time_s
         bias = np.zeros_like(phi2)

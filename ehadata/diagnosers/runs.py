@@ -6,38 +6,44 @@
   (:func:`ehadata.open_dataset`); a signal is read from the file the first time a
   diagnoser asks for it, for the selected runs only, and kept for the next diagnoser;
 * :meth:`Runs.from_result` wraps a :class:`~ehadata.result.SimulationResult` (tests,
-  notebooks), deriving the labels from the scenarios the same way the generator does.
+  notebooks), deriving the labels from the scenarios with the generator's own function
+  (:func:`ehadata.dataset.labels.fault_labels`).
 
 Labels used by the analyser (per run, shape ``(n_runs,)``):
 
 ``fault_class`` (str)
     the campaign class (``"healthy"`` for runs without faults);
+``fault_kinds`` (str)
+    the kinds of the run's faults joined by ``+`` (``""`` for healthy runs);
 ``onset_s`` (float)
-    onset of the first fault [s], NaN for healthy runs;
+    the earliest onset of the run's faults [s], NaN for healthy runs;
 ``split`` (str)
     ``train``, ``validation`` or ``test``;
 ``status`` (int), ``diverged_at_s`` (float)
     0 ok / 1 diverged, and the divergence instant (NaN when ok);
 ``magnitude`` (float), ``alpha_per_s`` (float)
-    steady size of the first fault and its development rate (NaN when not applicable).
+    steady size of the earliest fault and its development rate (NaN when not applicable).
 """
 
 from __future__ import annotations
 
-import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Callable
 
 import numpy as np
 
+from ehadata.dataset.labels import fault_labels
 from ehadata.errors import NotApplicableError, bad_value
 
 #: The class name of runs (and samples) without a fault.
 HEALTHY = "healthy"
 #: Labels every :class:`Runs` carries.
-LABEL_KEYS = ("fault_class", "onset_s", "split", "status", "diverged_at_s", "magnitude",
+LABEL_KEYS = ("fault_class", "fault_kinds", "onset_s", "split", "status", "diverged_at_s", "magnitude",
               "alpha_per_s")
+#: Attributes of the source file kept as provenance (:attr:`Runs.attrs`).
+PROVENANCE_ATTRS = ("campaign_name", "campaign_sha256", "root_seed", "controller", "record_interval_s",
+                    "duration_s", "versions")
 
 
 @dataclass(frozen=True, eq=False)
@@ -57,6 +63,9 @@ class Runs:
     scenario_fn : callable
         ``scenario_fn(i)`` returns the :class:`~ehadata.scenario.Scenario` of the i-th run
         of this selection (nominal plant, controller gains, sample time).
+    attrs : dict
+        Provenance of the source (:data:`PROVENANCE_ATTRS` of a dataset file and its
+        ``path``; empty for a simulation result).
     """
 
     time_s: np.ndarray
@@ -66,6 +75,7 @@ class Runs:
     scenario_fn: Callable = field(repr=False)
     _read: Callable = field(repr=False)
     _cache: dict = field(default_factory=dict, repr=False)
+    attrs: dict = field(default_factory=dict, repr=False)
 
     # ------------------------------------------------------------------ construction
     @classmethod
@@ -77,15 +87,17 @@ class Runs:
         """
         idx = np.arange(dataset.n_runs) if runs is None else np.asarray(runs, dtype=np.int64)
         labels = {k: np.asarray(dataset.labels[k])[idx] for k in LABEL_KEYS}
-        labels["fault_class"] = labels["fault_class"].astype(str)
-        labels["split"] = labels["split"].astype(str)
+        for k in ("fault_class", "fault_kinds", "split"):
+            labels[k] = labels[k].astype(str)
 
         def read(name, rows):
             return np.asarray(dataset[name][idx[rows]])
 
+        attrs = {k: _plain(dataset.attrs[k]) for k in PROVENANCE_ATTRS if k in dataset.attrs}
+        attrs["path"] = str(getattr(dataset, "path", ""))
         return cls(time_s=np.asarray(dataset.time_s, dtype=np.float64), labels=labels,
                    names=tuple(dataset.specs), index=idx,
-                   scenario_fn=lambda i: dataset.scenario(int(idx[i])), _read=read)
+                   scenario_fn=lambda i: dataset.scenario(int(idx[i])), _read=read, attrs=attrs)
 
     @classmethod
     def from_result(cls, result, *, fault_class: Sequence[str] | None = None,
@@ -99,19 +111,18 @@ class Runs:
         scen = result.scenarios
         if len(scen) != n:
             raise bad_value("result.scenarios", f"one scenario per run ({n})", len(scen))
-        onset = np.array([min((f.onset_s for f in s.faults), default=math.nan) for s in scen])
-        first = [s.faults[0] if s.faults else None for s in scen]
-        classes = np.array(["+".join(f.kind for f in s.faults) or HEALTHY for s in scen]
+        fl = [fault_labels(s.faults) for s in scen]
+        classes = np.array([x["fault_kinds"] or HEALTHY for x in fl]
                            if fault_class is None else list(fault_class), dtype=str)
         labels = {
             "fault_class": classes,
-            "onset_s": onset,
+            "fault_kinds": np.array([x["fault_kinds"] for x in fl], dtype=str),
+            "onset_s": np.array([x["onset_s"] for x in fl], dtype=np.float64),
             "split": np.array(["train"] * n if split is None else list(split), dtype=str),
             "status": np.asarray(result.status, dtype=np.int64),
             "diverged_at_s": np.asarray(result.diverged_at_s, dtype=np.float64),
-            "magnitude": np.array([math.nan if f is None else float(f.magnitude) for f in first]),
-            "alpha_per_s": np.array([float(getattr(f, "alpha_per_s", math.nan)) if f else math.nan
-                                     for f in first]),
+            "magnitude": np.array([x["magnitude"] for x in fl], dtype=np.float64),
+            "alpha_per_s": np.array([x["alpha_per_s"] for x in fl], dtype=np.float64),
         }
         for k in ("fault_class", "split"):
             if labels[k].shape != (n,):
@@ -184,7 +195,7 @@ class Runs:
 
         return Runs(time_s=self.time_s, labels={k: v[rows] for k, v in self.labels.items()},
                     names=self.names, index=self.index[rows],
-                    scenario_fn=lambda i: parent_scen(int(rows[i])), _read=read)
+                    scenario_fn=lambda i: parent_scen(int(rows[i])), _read=read, attrs=self.attrs)
 
     def select(self, *, split: str | Sequence[str] | None = None, healthy: bool | None = None,
                ok: bool | None = None) -> "Runs":
@@ -212,6 +223,10 @@ class Runs:
         cls = self.labels["fault_class"].astype(object)[:, None]
         return np.where(after, cls, HEALTHY).astype(str)
 
+    def fault_kinds(self) -> list[tuple[str, ...]]:
+        """The kinds of every run's faults, in the scenario's order (empty for healthy runs)."""
+        return [tuple(k for k in str(v).split("+") if k) for v in self.labels["fault_kinds"]]
+
     def require(self, names: Sequence[str], who: str) -> None:
         """Raise :class:`NotApplicableError` naming the missing signals."""
         missing = [n for n in names if n not in self.names]
@@ -219,3 +234,12 @@ class Runs:
             raise NotApplicableError(
                 f"diagnoser {who!r} needs signal(s) {', '.join(missing)}, which the data do not "
                 f"store; stored: {', '.join(self.names)}")
+
+
+def _plain(value):
+    """A file attribute as plain Python (bytes decoded, numpy scalars unwrapped)."""
+    if isinstance(value, bytes):
+        return value.decode()
+    if isinstance(value, np.generic):
+        return value.item()
+    return value

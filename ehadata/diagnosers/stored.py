@@ -46,6 +46,11 @@ class StoredResidual(Diagnoser):
         self.scale = scale
 
     @property
+    def score_kind(self) -> str:
+        """``"residual"`` with ``absolute``, else ``"signed-residual"``."""
+        return "residual" if self.absolute else "signed-residual"
+
+    @property
     def requires(self) -> tuple[str, ...]:
         if not self.signal:
             raise ConfigError("stored.signal must name a stored signal; got ''")

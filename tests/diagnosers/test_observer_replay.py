@@ -12,6 +12,7 @@ import pytest
 
 from ehadata.diagnosers import DIAGNOSERS, EsoReplay, NdoReplay, NuioReplay, Runs, make_diagnoser
 from ehadata.errors import NotApplicableError
+from ehadata.metrics import detection_report
 from ehadata.scenario import scenario_from_dict
 from ehadata.simulation import simulate
 
@@ -147,3 +148,70 @@ def test_ndo_replay_detects_loe_and_valve_bias(ch5_runs):
     after = ch5_runs.time_s > ONSET5 + 0.5
     assert s[4, after, 1].max() > 10.0          # 1 - nu_hat in healthy units, LOE run
     assert s[5, after, 0].max() > 10.0          # bias residual, valve-bias run
+
+
+def test_nuio_true_class_in_the_bank_vocabulary():
+    pos = {"kind": "sensor_position", "d_s_per_s": -5.0, "theta": {"kind": "constant", "offset": 0.02},
+           "onset_s": 0.2}
+    pres = {"kind": "sensor_pressure", "d_s_per_s": -5.0, "theta": {"kind": "constant", "offset": 1e5},
+            "onset_s": 0.3}
+    leak = {"kind": "leakage", "ct0": 1e-9, "alpha_per_s": 10.0, "onset_s": 0.1}
+    faults = [[], [pos], [VEL_FAULT | {"onset_s": 0.2}, pres], [leak], [leak, pos]]
+    runs = Runs.from_result(simulate([scenario_from_dict({"duration_s": 0.4, "controller": "ch6-dseso", "seed": i,
+                                                          "sensors": SENSORS, "faults": f})
+                                      for i, f in enumerate(faults)]))
+    d = NuioReplay()
+    assert d.isolation_vocabulary() == ("healthy", "sensor_position", "sensor_velocity", "sensor_pressure",
+                                        "multiple")
+    assert d.true_class(runs).tolist() == ["healthy", "sensor_position", "multiple", "actuator",
+                                           "sensor_position"]
+    np.testing.assert_allclose(runs.onset_s, [np.nan, 0.2, 0.2, 0.1, 0.1])
+
+
+# ------------------------------------------------------------------ coarse recording intervals
+@pytest.fixture(scope="module")
+def ch6_coarse():
+    return Runs.from_result(simulate([_ch6(1), _ch6(2), _ch6(3, [VEL_FAULT])], record_interval_s=3e-3))
+
+
+def test_nuio_replay_at_3_ms_sub_steps_and_decides_like_the_controller_rate_replay(ch6_runs, ch6_coarse):
+    # the 3 ms record is the controller-rate record sampled every 30th step
+    np.testing.assert_array_equal(ch6_coarse.signal("measured_velocity_m_s"),
+                                  ch6_runs.signal("measured_velocity_m_s")[:, ::30])
+    # one RK4 step per recorded interval is unstable there (h |lambda| = 5.6), and says so
+    with pytest.raises(NotApplicableError, match=r"^nuio-replay: the replay went non-finite at t = \d\.\d+ s in run 0 "
+                                                 r"while its inputs are finite \(recording interval 0\.003 s, 1 replay "
+                                                 r"steps of 0\.003 s\)"):
+        NuioReplay(max_step_s=3e-3).fault_estimates(ch6_coarse)
+    coarse, fine = NuioReplay(), NuioReplay()
+    f_c = coarse.fault_estimates(ch6_coarse)                  # default: 3 steps of 1 ms
+    f_f = fine.fault_estimates(ch6_runs)
+    assert np.all(np.isfinite(f_c))
+    mu = np.array(coarse._mu)[:, None, :]
+    # estimates averaged over 21 ms agree within a tenth of the thresholds mu_i (median over samples)
+    from scipy.ndimage import uniform_filter1d
+    mean_c = uniform_filter1d(f_c / mu, 7, axis=1)
+    mean_f = uniform_filter1d(f_f / mu, 210, axis=1)[:, ::30]
+    after = ch6_coarse.time_s >= 1.0
+    assert np.all(np.median(np.abs(mean_c - mean_f)[:, after], axis=1) < 0.1)
+    # the same decisions at the thesis's alarm level |f_hat_si| = mu_i
+    outcomes = []
+    for d, runs in ((coarse, ch6_coarse), (fine, ch6_runs)):
+        d.set_params(threshold=1.0).fit(runs.subset(runs.healthy))
+        rep = detection_report(d.decide(runs), runs.time_s, runs.onset_s, arm_s=d.arm_s)
+        outcomes.append((rep.outcome.tolist(), rep.first_alarm_s[2], d.predict_class(runs)[:, -1].tolist()))
+    assert outcomes[0][0] == outcomes[1][0] == ["clean", "clean", "detected"]
+    assert abs(outcomes[0][1] - outcomes[1][1]) < 0.1
+    assert outcomes[0][2] == outcomes[1][2] == ["healthy", "healthy", "sensor_velocity"]
+
+
+@pytest.mark.parametrize("interval_s", [3e-3, 2e-2])
+def test_every_replay_is_finite_at_coarse_recording_intervals(interval_s):
+    runs = Runs.from_result(simulate([_ch6(5), _ch6(6, [VEL_FAULT])], record_interval_s=interval_s))
+    for name in ("nuio-replay", "eso-replay", "ndo-replay", "fdtde-replay"):
+        d = make_diagnoser(name)
+        raw = d._raw_channels(runs) if hasattr(d, "_raw_channels") else d._score_channels(runs)
+        assert np.all(np.isfinite(raw)), name
+    from ehadata.diagnosers.replay import replay_steps
+
+    assert replay_steps(runs, 1e-3, "x", [None, None]).tolist() == [round(interval_s / 1e-3)] * 2
