@@ -2,8 +2,9 @@
 
 Each diagnoser is fitted on the training split (as in :func:`~ehadata.analysis.evaluate`);
 its held-out scores give the per-run ROC (a run's score is its peak dwell-applied score,
-from the onset on for faulty runs) and the per-sample ROC (TEP-style: every valid sample
-after ``arm_s``, positive from the onset). Both sort the scores once
+from the onset on for faulty runs) and the per-sample ROC (TEP-style: the dwell-applied
+score of every armed valid sample, positive from the onset, so that every point is an
+operating point of the alarm logic). Both sort the scores once
 (:func:`ehadata.metrics.roc_curve`).
 """
 
@@ -12,12 +13,10 @@ from __future__ import annotations
 import csv
 from dataclasses import dataclass
 
-import numpy as np
-
 from ehadata.analysis.evaluation import Evaluation, evaluate
-from ehadata.diagnosers import Runs
+from ehadata.diagnosers import Diagnoser, Runs, make_diagnoser
 from ehadata.errors import ConfigError
-from ehadata.metrics import RocCurve, sample_roc
+from ehadata.metrics import RocCurve
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -46,11 +45,13 @@ class RocComparison:
                         w.writerow([name, kind, f"{f:.6g}", f"{t:.6g}", f"{th:.6g}", f"{c.auc:.6g}"])
 
 
-def compare_roc(runs: Runs, names, *, max_sample_points: int = 2_000_000, **kwargs) -> RocComparison:
-    """Fit every diagnoser of ``names`` and compute its held-out ROC curves.
+def compare_roc(runs: Runs, names, *, params: dict | None = None, progress=None, **kwargs) -> RocComparison:
+    """Fit every diagnoser of ``names`` and take its held-out ROC curves from :func:`evaluate`.
 
-    ``max_sample_points`` bounds the per-sample ROC: samples are thinned by a constant
-    stride (every run the same) when there are more.
+    ``names`` are registry names or :class:`~ehadata.diagnosers.Diagnoser` instances;
+    ``params`` maps a registry name to its hyperparameters; ``kwargs`` go to
+    :func:`~ehadata.analysis.evaluate`. The per-sample ROC is thinned by a constant stride to
+    at most :data:`~ehadata.analysis.evaluation.MAX_SAMPLE_POINTS` samples.
     """
     names = list(names)
     if not names:
@@ -59,14 +60,11 @@ def compare_roc(runs: Runs, names, *, max_sample_points: int = 2_000_000, **kwar
     run_c: dict[str, RocCurve] = {}
     samp_c: dict[str, RocCurve] = {}
     for n in names:
-        ev = evaluate(runs, n, **kwargs)
-        evals[n] = ev
+        d = n if isinstance(n, Diagnoser) else make_diagnoser(n, **(params or {}).get(n, {}))
+        ev = evaluate(runs, d, progress=progress, **kwargs)
+        evals[ev.name] = ev
         if ev.roc is not None:
-            run_c[n] = ev.roc
-        h = ev.heldout
-        stride = max(1, int(np.ceil(ev.scores.size / max_sample_points)))
-        t = h.time_s[::stride]
-        if t.size >= 2:
-            samp_c[n] = sample_roc(ev.scores[:, ::stride], t, h.onset_s, skip_s=ev.diagnoser.arm_s,
-                                   status=h.labels["status"], diverged_at_s=h.labels["diverged_at_s"])
+            run_c[ev.name] = ev.roc
+        if ev.sample_roc is not None:
+            samp_c[ev.name] = ev.sample_roc
     return RocComparison(run=run_c, sample=samp_c, evaluations=evals)

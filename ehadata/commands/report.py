@@ -10,6 +10,8 @@ from __future__ import annotations
 
 import argparse
 
+from ehadata.commands.diagnoser_args import add_param_option
+
 
 def add_parser(subparsers) -> None:
     """Register ``report``."""
@@ -21,24 +23,27 @@ def add_parser(subparsers) -> None:
                                           f"{', '.join(DEFAULT_REPORT)}; 'stored' needs a signal name and 'ukf' "
                                           "is left out for time (the same model and test as 'ekf' at about "
                                           "twice its cost), so that the report on the quickstart file takes "
-                                          "about a minute. Add them with --diagnosers.")
+                                          "about a minute. Add them with --diagnosers. Progress goes to stderr.")
     p.add_argument("file", metavar="FILE", help="dataset file (.h5)")
     p.add_argument("-o", "--output", required=True, metavar="REPORT.html")
     p.add_argument("--diagnosers", metavar="A,B,...",
                    help="evaluate these diagnosers instead of the default set (e.g. add ukf)")
+    add_param_option(p)
     p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
     """Write the report; return 0."""
     from ehadata.analysis.report import write_report
-    from ehadata.diagnosers import make_diagnoser
+    from ehadata.commands.diagnoser_args import diagnoser_params, stderr_progress
+    from ehadata.diagnosers import DEFAULT_REPORT, make_diagnoser
 
-    names = None
+    names = list(DEFAULT_REPORT)
     if args.diagnosers:
         names = [n.strip() for n in args.diagnosers.split(",") if n.strip()]
         for n in names:
             make_diagnoser(n)
-    out = write_report(args.file, args.output, names=names)
+    params = diagnoser_params(names, args.param)
+    out = write_report(args.file, args.output, names=names, params=params, progress=stderr_progress("report"))
     print(f"wrote {out}")
     return 0

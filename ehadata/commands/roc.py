@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import argparse
 
+from ehadata.commands.diagnoser_args import add_param_option
+
 
 def add_parser(subparsers) -> None:
     """Register ``roc``."""
@@ -11,9 +13,12 @@ def add_parser(subparsers) -> None:
 
     p = subparsers.add_parser("roc", help="ROC curves and AUCs of several diagnosers on held-out runs",
                               description="Fit each diagnoser on the training split and compute per-run and "
-                                          "per-sample ROC curves on the validation and test splits.")
+                                          "per-sample ROC curves on the validation and test splits (both of "
+                                          "the dwell-applied score the alarm logic compares with the "
+                                          "threshold). Progress goes to stderr.")
     p.add_argument("file", metavar="FILE", help="dataset file (.h5)")
     p.add_argument("--diagnosers", required=True, metavar="A,B,...", help=f"comma-separated, from {', '.join(DIAGNOSERS)}")
+    add_param_option(p)
     p.add_argument("--plot", metavar="PNG", help="write the per-run ROC plot")
     p.add_argument("--csv", metavar="FILE", help="write the curves as CSV")
     p.set_defaults(func=run)
@@ -22,15 +27,19 @@ def add_parser(subparsers) -> None:
 def run(args: argparse.Namespace) -> int:
     """Compute, print the AUCs; return 0."""
     from ehadata.analysis.comparison import compare_roc
-    from ehadata.analysis.evaluation import open_runs
+    from ehadata.analysis.evaluation import open_runs, split_runs
+    from ehadata.commands.diagnoser_args import diagnoser_params, stderr_progress
     from ehadata.diagnosers import make_diagnoser
 
     names = [n.strip() for n in args.diagnosers.split(",") if n.strip()]
     for n in names:
         make_diagnoser(n)  # unknown names fail before the file is read
+    params = diagnoser_params(names, args.param)
+    diagnosers = [make_diagnoser(n, **params[n]) for n in names]
     ds, runs = open_runs(args.file)
     try:
-        cmp = compare_roc(runs, names)
+        split_runs(runs)
+        cmp = compare_roc(runs, diagnosers, progress=stderr_progress("roc"))
     finally:
         ds.close()
     for n in names:

@@ -13,13 +13,26 @@ def test_evaluate_writes_json_and_per_run_csv(small_file, tmp_path, capsys):
     assert main(["evaluate", str(small_file), "--diagnoser", "fdtde-stored", "--far", "0.1",
                  "--json", str(js), "--per-run", str(per), "--plots", str(tmp_path / "p")]) == 0
     s = json.loads(js.read_text())
-    assert s["threshold_rule"].startswith("quantile") and s["n_heldout_runs"] == 17
+    assert s["threshold_rule"].startswith("false-alarm quantile per run at the target 0.1,")
+    assert s["n_heldout_runs"] == 17 and s["target_far"] == 0.1
     assert s["n_healthy"] + s["n_faulty"] + s["n_excluded"] == s["n_heldout_runs"]
-    assert s["n_diverged"] <= s["n_excluded"]  # diverged runs are counted, never silently dropped
+    assert sum(s["outcome_counts"].values()) == s["n_heldout_runs"]   # one reason per run
+    assert s["detected"] + s["false_alarm"] + s["missed"] == pytest.approx(1.0)
+    assert s["n_detected"] + s["n_false_alarm"] + s["n_missed"] == s["n_faulty"]
     rows = list(csv.DictReader(per.open()))
     assert len(rows) == 17
-    for col in ("run", "fault_class", "onset_s", "first_alarm_s", "detection_delay_s", "isolated_class"):
+    for col in ("run", "fault_class", "onset_s", "outcome", "detected", "first_alarm_s", "detection_delay_s",
+                "persistent_detection_s", "exposure_s", "isolated_class"):
         assert col in rows[0]
+    for r in rows:       # the CSV follows the one event definition
+        assert (r["detected"] == "True") == (r["outcome"] == "detected")
+        if r["outcome"] == "detected":
+            assert float(r["detection_delay_s"]) == pytest.approx(float(r["first_alarm_s"]) - float(r["onset_s"]),
+                                                                  abs=1e-9)
+        else:
+            assert r["detection_delay_s"] == ""
+        if r["outcome"] == "false_alarm" and r["onset_s"]:
+            assert float(r["first_alarm_s"]) < float(r["onset_s"])
     assert (tmp_path / "p" / "fdtde-stored_scores.png").stat().st_size > 1000
 
 
@@ -27,7 +40,8 @@ def test_fixed_threshold_changes_the_rates(small_file, tmp_path):
     js = tmp_path / "e.json"
     assert main(["evaluate", str(small_file), "--diagnoser", "fdtde-stored", "--threshold", "1e9", "--json", str(js)]) == 0
     s = json.loads(js.read_text())
-    assert s["threshold"] == 1e9 and s["missed_detection_rate"] == 1.0 and s["false_alarm_rate_per_run"] == 0.0
+    assert s["threshold"] == 1e9 and s["missed"] == 1.0 and s["healthy_false_alarm_rate"] == 0.0
+    assert s["threshold_rule"] == "fixed threshold 1e+09" and s["n_calibration_runs"] == 0
 
 
 def test_roc_csv_and_plot(small_file, tmp_path, capsys):
@@ -62,8 +76,8 @@ def test_report_is_one_self_contained_page(small_file, tmp_path):
     text = out.read_text()
     assert text.count("data:image/png;base64,") >= 3
     assert "src='http" not in text and "<script" not in text
-    for part in ("ranking by detection rate", "Wilson", "never reached the onset", "Threshold rules", "Isolation: random-forest",
-                 "Not applicable"):
+    for part in ("ranking by detected fraction", "Wilson", "never reached the onset", "Threshold rules",
+                 "Isolation: random-forest", "Not applicable", "rule applied", "smallest certifiable FAR"):
         assert part in text
 
 

@@ -17,7 +17,7 @@ def test_fraction_delay_matches_the_stored_truth(small_file, fraction):
         truth = np.abs(h.signal("truth_leakage_coefficient"))
         for i in leak:
             k_f = int(np.argmax(truth[i] >= fraction * truth[i].max()))
-            assert r.fraction_delay_s[i] == pytest.approx(r.detection_s[i] - h.time_s[k_f], abs=1e-12)
+            assert r.fraction_delay_s[i] == pytest.approx(r.first_alarm_s[i] - h.time_s[k_f], abs=1e-12)
         assert ev.summary()["size_fraction"] == fraction
     finally:
         ds.close()
