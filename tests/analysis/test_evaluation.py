@@ -17,7 +17,7 @@ SIX_CALIBRATION = """
 name = "six-calibration"
 root_seed = 11
 runs = 16
-record_interval_s = 5e-3
+record_interval_s = 3e-3
 dtype = "float64"
 splits = { train = 0.5, test = 0.5 }
 
@@ -114,6 +114,20 @@ def test_evaluate_without_far_on_six_calibration_runs_applies_and_names_the_cert
     err = capsys.readouterr().err.strip().splitlines()
     assert err == ["ehadata evaluate: error: a target false-alarm rate of 0.01 per run (--far) is impossible with "
                    "6 healthy calibration runs: the lowest they can certify is 1/(n+1) = 0.143"]
+
+
+def test_nuio_replay_on_a_ch4_campaign_recorded_at_3_ms_is_finite(six_file, tmp_path):
+    js = tmp_path / "n.json"
+    assert main(["evaluate", str(six_file), "--diagnoser", "nuio-replay", "--json", str(js)]) == 0
+    s = json.loads(js.read_text())
+    assert s["threshold"] is not None and s["n_calibration_runs"] == 6 and s["run_auc"] is not None
+    ds, runs = open_runs(six_file)
+    try:
+        assert runs.dt_s == pytest.approx(3e-3)
+        scores = make_diagnoser("nuio-replay").score_channels(runs)
+        assert np.all(np.isfinite(scores[:, runs.time_s >= 1.0]))
+    finally:
+        ds.close()
 
 
 def test_summary_has_the_benchmark_keys_and_they_add_up(small_file):
