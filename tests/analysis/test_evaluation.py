@@ -279,3 +279,23 @@ def test_report_ties_share_a_rank_and_show_provenance(small_file, tmp_path):
         ranks = {name: rank for name, rank in
                  __import__("re").findall(r"<td class='l'>([\w-]+)</td><td>(\d+)</td>", section)}
         assert ranks["fdtde-stored"] == ranks["stored"]
+
+
+def test_threshold_study_skips_residual_rules_on_a_probability_with_the_reason(small_file):
+    from ehadata.analysis import threshold_study
+
+    ds, runs = open_runs(small_file)
+    try:
+        rows = {r["rule"]: r for r in threshold_study(evaluate(runs, make_diagnoser("random-forest", n_estimators=20)))}
+        for rule in ("thesis margin 1.5 x max", "k-sigma k=3"):
+            assert rows[rule]["skipped"].startswith(("ThesisMargin assumes an unbounded residual; the score of "
+                                                     "'random-forest' is a probability in [0, 1]",
+                                                     "KSigma assumes an unbounded residual"))
+            assert "threshold" not in rows[rule]
+        quantile = [r for name, r in rows.items() if name.startswith("quantile")][0]
+        assert quantile["detected"] + quantile["false_alarm"] + quantile["missed"] == pytest.approx(1.0)
+        fdtde = {r["rule"]: r for r in threshold_study(evaluate(runs, "fdtde-stored"), far=0.01)}
+        assert fdtde["quantile FAR 0.01/run"]["skipped"].startswith("a target false-alarm rate of 0.01 per run")
+        assert "threshold" in fdtde["thesis margin 1.5 x max"]
+    finally:
+        ds.close()
