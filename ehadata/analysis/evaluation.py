@@ -343,7 +343,7 @@ def _true_size(runs: Runs) -> np.ndarray | None:
     return total
 
 
-def _configure(diagnoser: Diagnoser, runs: Runs, train: Runs, *, threshold, far, far_per) -> None:
+def _configure(diagnoser: Diagnoser, train: Runs, *, threshold, far, far_per) -> None:
     """Apply ``--threshold`` / ``--far`` / ``--far-per`` (checked before any work)."""
     if threshold is not None and far is not None:
         raise ConfigError("give --threshold or --far, not both")
@@ -395,7 +395,7 @@ def evaluate(runs: Runs, diagnoser: Diagnoser | str, *, threshold: float | None 
     say = progress or (lambda msg: None)
     diagnoser.check_applicable(runs)
     train, heldout = split_runs(runs, train_split, eval_splits)
-    _configure(diagnoser, runs, train, threshold=threshold, far=far, far_per=far_per)
+    _configure(diagnoser, train, threshold=threshold, far=far, far_per=far_per)
     say(f"{diagnoser.name}: fitting on {len(train)} training runs")
     diagnoser.fit(train)
     fitted = getattr(diagnoser, "fitted_runs_", None)

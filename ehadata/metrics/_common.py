@@ -1,6 +1,6 @@
 """Validation and bookkeeping shared by the metrics modules (private).
 
-The metrics work on one data model (see ``analysis/README.md``, section "Metrics"):
+The metrics work on one data model (see ``analysis/README.md``, section "One event definition"):
 
 * ``time_s`` shaped ``(n_time,)``: a uniform, strictly increasing grid shared by all runs,
   not necessarily starting at 0;

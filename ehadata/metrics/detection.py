@@ -32,7 +32,7 @@ Extra quantities of other benchmark traditions, named as such:
 * Tennessee Eastman [4]_: sample-wise detection rate and false alarm rate.
 
 Every definition is written out in the docstring of :class:`DetectionReport` and in
-``analysis/README.md`` (section "Metrics").
+``analysis/README.md`` (section "One event definition").
 
 References
 ----------
