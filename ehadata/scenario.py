@@ -24,7 +24,6 @@ Errors name the field as a dotted path, the allowed values and the value given.
 from __future__ import annotations
 
 import math
-import sys
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -38,11 +37,7 @@ from ehadata.params import PlantParameters
 from ehadata.references import (CH4_REFERENCE, CH5_REFERENCE, CH6_CASE1_REFERENCE, CH6_CASE2_REFERENCE,
                                 Reference)
 from ehadata.sensors import SensorModel, sensors_from_config
-
-if sys.version_info >= (3, 11):
-    import tomllib
-else:  # pragma: no cover
-    import tomli as tomllib
+from ehadata.tomlfiles import check_strings, parse, read_text
 
 REFERENCE_PRESETS = {"ch4": CH4_REFERENCE, "ch5": CH5_REFERENCE, "ch6-case1": CH6_CASE1_REFERENCE,
                      "ch6-case2": CH6_CASE2_REFERENCE, "zero": Reference()}
@@ -228,16 +223,17 @@ def _default_reference(controller: str) -> str:
 
 
 def load_scenario(path) -> Scenario:
-    """Read and validate a scenario TOML file."""
+    """Read and validate a scenario TOML file.
+
+    Raises
+    ------
+    ConfigError
+        The file cannot be read, is not UTF-8 TOML, holds control characters in a string, or
+        has an invalid field; the message names the file or the field.
+    """
     path = Path(path)
-    try:
-        text = path.read_text()
-    except OSError as exc:
-        raise ConfigError(f"cannot read scenario file {path}: {exc.strerror}") from None
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(f"{path}: not valid TOML: {exc}") from None
+    data = parse(read_text(path, "scenario file"), str(path))
+    check_strings(data)
     return scenario_from_dict(data, source=str(path))
 
 

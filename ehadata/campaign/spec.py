@@ -41,7 +41,6 @@ import copy
 import hashlib
 import math
 import re
-import sys
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -50,11 +49,7 @@ from ehadata.campaign.distributions import Distribution, Grid, is_distribution, 
 from ehadata.campaign.paths import format_path, parse_path
 from ehadata.errors import ConfigError, bad_value
 from ehadata.result import SIGNAL_GROUPS
-
-if sys.version_info >= (3, 11):
-    import tomllib
-else:  # pragma: no cover - exercised on Python 3.10 only
-    import tomli as tomllib
+from ehadata.tomlfiles import check_strings, parse, read_text
 
 #: Groups every dataset stores, whatever the campaign says.
 ALWAYS_STORED = ("measurement", "command")
@@ -72,6 +67,8 @@ _CAMPAIGN_KEYS = ("name", "description", "root_seed", "runs", "runs_per_task", "
                   "record_interval_s", "dtype", "groups")
 _CLASS_KEYS = ("runs", "weight", "faults", "sweep")
 MAX_RUNS = 10_000_000
+#: Longest run a scenario may describe [s] (the bound of its duration_s).
+MAX_DURATION_S = 3600.0
 MAX_RUNS_PER_TASK = 4096
 
 
@@ -339,6 +336,7 @@ def campaign_from_dict(data: dict, *, text: str = "") -> Campaign:
         The first invalid field, named by its dotted path.
     """
     data = copy.deepcopy(_table("campaign file", data))
+    check_strings(data)
     _check_keys("", data, _TOP_KEYS)
     for key in ("campaign", "base", "classes"):
         if key not in data:
@@ -363,8 +361,9 @@ def campaign_from_dict(data: dict, *, text: str = "") -> Campaign:
     if interval == "controller":
         interval = None
     elif isinstance(interval, bool) or not isinstance(interval, (int, float)) \
-            or not (math.isfinite(interval) and interval > 0):
-        raise bad_value("campaign.record_interval_s", "a float > 0 [s] or \"controller\"", interval)
+            or not (math.isfinite(interval) and 0 < interval <= MAX_DURATION_S):
+        raise bad_value("campaign.record_interval_s", f"a float in (0, {MAX_DURATION_S:g}] [s] or \"controller\"",
+                        interval)
     else:
         interval = float(interval)
     dtype = settings.get("dtype", "float32")
@@ -400,11 +399,7 @@ def campaign_from_text(text: str, *, source: str = "<text>") -> Campaign:
     ConfigError
         Invalid TOML (with ``source`` and the parser's line and column) or an invalid field.
     """
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(f"{source} is not valid TOML: {exc}") from None
-    return campaign_from_dict(data, text=text)
+    return campaign_from_dict(parse(text, source), text=text)
 
 
 def load_campaign(path: str | Path) -> Campaign:
@@ -413,9 +408,8 @@ def load_campaign(path: str | Path) -> Campaign:
     Raises
     ------
     ConfigError
-        An invalid field; the message names it.
-    OSError
-        The file cannot be read.
+        The file cannot be read or is not UTF-8 TOML (the message names it), or a field is
+        invalid (the message names the field).
     """
     path = Path(path)
-    return campaign_from_text(path.read_text(encoding="utf-8"), source=str(path))
+    return campaign_from_text(read_text(path, "campaign file"), source=str(path))
