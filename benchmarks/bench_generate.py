@@ -32,15 +32,16 @@ def main() -> None:
     text = re.sub(r"(?m)^runs = \d+$", f"runs = {args.runs}", text, count=1)
     campaign = campaign_from_text(text)
     tasks = make_tasks(campaign, plan_runs(campaign), simulate)
-    first = tasks[0].plans[0]
+    planned = [task.plans for task in tasks]
+    first = planned[0][0]
     simulate([scenario_from_dict(first.scenario)], record_interval_s=campaign.record_interval_s,
              groups=campaign.groups)  # compile
 
     t0 = time.perf_counter()
-    for task in tasks:
-        scenarios = [scenario_from_dict(p.scenario) for p in task.plans]
-        simulate(scenarios, seeds=[p.noise_seed for p in task.plans],
-                 record_interval_s=task.record_interval_s, groups=task.groups)
+    for plans in planned:
+        scenarios = [scenario_from_dict(p.scenario) for p in plans]
+        simulate(scenarios, seeds=[p.noise_seed for p in plans],
+                 record_interval_s=campaign.record_interval_s, groups=campaign.groups)
     bare_s = time.perf_counter() - t0
 
     with tempfile.TemporaryDirectory() as tmp:

@@ -5,13 +5,21 @@ Each sub-command lives in its own module of :mod:`ehadata.commands` and exposes
 ``func(args) -> int``) as the parser default. Errors raised on purpose by the package
 (:class:`ehadata.errors.EhadataError`, bad values) become one line on stderr and exit
 status 2, never a traceback.
+
+SIGTERM (and SIGHUP, unless it is ignored, as under ``nohup``) stops a command the way
+Ctrl-C does: one line on stderr and exit status 128 + the signal number (130 for SIGINT,
+143 for SIGTERM). A command may set ``interrupted_hint`` as a parser default, a sentence
+added to that line (``generate``: how to resume). Further signals during the clean-up are
+ignored.
 """
 
 from __future__ import annotations
 
 import argparse
 import importlib
+import signal
 import sys
+import threading
 
 from ehadata.errors import EhadataError
 
@@ -52,6 +60,39 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+class Interrupted(KeyboardInterrupt):
+    """A stopping signal, raised where the main thread is (like Ctrl-C's KeyboardInterrupt)."""
+
+    def __init__(self, signum: int) -> None:
+        super().__init__(signum)
+        self.signum = signum
+
+
+#: Signals that stop a command like Ctrl-C.
+STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
+
+
+def _stop(signum: int, frame) -> None:  # noqa: ARG001 - signal handler API
+    for s in STOP_SIGNALS:  # one clean stop: the clean-up is not interrupted again
+        if signal.getsignal(s) is _stop:
+            signal.signal(s, signal.SIG_IGN)
+    raise Interrupted(signum)
+
+
+def _install_stop_handlers() -> dict:
+    """Route the stop signals to :func:`_stop`; return the handlers they had."""
+    if threading.current_thread() is not threading.main_thread():
+        return {}
+    previous = {}
+    for s in STOP_SIGNALS:
+        handler = signal.getsignal(s)
+        if handler is signal.SIG_IGN or handler is None:
+            continue  # ignored on purpose (nohup, a shell's background job) or set outside Python
+        previous[s] = handler
+        signal.signal(s, _stop)
+    return previous
+
+
 def main(argv: list[str] | None = None) -> int:
     """Run the CLI; return the process exit status."""
     parser = build_parser()
@@ -59,15 +100,22 @@ def main(argv: list[str] | None = None) -> int:
     if not getattr(args, "func", None):
         parser.print_help()
         return 2
+    previous = _install_stop_handlers()
     try:
         return int(args.func(args) or 0)
     except (EhadataError, ValueError, OSError) as exc:
         message = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
         print(f"ehadata {args.command}: error: {message}", file=sys.stderr)
         return 2
-    except KeyboardInterrupt:
-        print(f"ehadata {args.command}: interrupted", file=sys.stderr)
-        return 130
+    except KeyboardInterrupt as exc:
+        signum = getattr(exc, "signum", signal.SIGINT)
+        hint = getattr(args, "interrupted_hint", None)
+        print(f"ehadata {args.command}: interrupted by {signal.Signals(signum).name}"
+              + (f"; {hint}" if hint else ""), file=sys.stderr)
+        return 128 + signum
+    finally:
+        for s, handler in previous.items():
+            signal.signal(s, handler)
 
 
 if __name__ == "__main__":  # pragma: no cover

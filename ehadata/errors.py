@@ -3,7 +3,8 @@
 Every error raised on purpose by the package derives from :class:`EhadataError`.
 Bad user input (a scenario or campaign field out of range, an unknown name) raises
 :class:`ConfigError`, a :class:`ValueError`, whose message names the field, the allowed
-values or range, and the value given, on one line.
+values or range, and the value given, on one line. A job refused or stopped for lack of
+disk space, memory or time raises :class:`ResourceError`.
 """
 
 
@@ -17,6 +18,12 @@ class ConfigError(EhadataError, ValueError):
 
 class DatasetError(EhadataError):
     """A dataset file is missing, incomplete, corrupted or of the wrong schema."""
+
+
+class ResourceError(EhadataError):
+    """A job needs what the machine cannot give it now: disk space, memory, time, or an
+    output that another process is writing. Nothing is left half-written; the message says
+    what is needed and what is available."""
 
 
 class NotApplicableError(EhadataError, ValueError):

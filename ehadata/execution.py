@@ -9,19 +9,71 @@ file system.
 * :class:`ProcessExecutor` — a local pool of ``spawn``-ed processes (the default);
 * :class:`DaskExecutor` — an existing ``dask.distributed`` scheduler (``--dask ADDRESS``),
   e.g. one started with ``dask scheduler`` or by dask-jobqueue on SLURM.
+
+Local workers die with their coordinator, however it ends: on Linux each asks the kernel
+for SIGKILL when its parent dies (``prctl(PR_SET_PDEATHSIG)``), and everywhere a thread of
+each worker watches the parent's process id between tasks. Workers ignore SIGINT, so that
+Ctrl-C in a terminal (which signals the whole process group) reaches the coordinator alone,
+which stops them; an executor left by an exception kills its workers instead of waiting for
+their tasks.
 """
 
 from __future__ import annotations
 
+import ctypes
 import multiprocessing
+import os
+import signal
+import sys
+import threading
+import time
 from collections.abc import Callable, Iterable, Iterator
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from concurrent.futures.process import BrokenProcessPool
 from typing import Any, Protocol
 
-from ehadata.errors import ConfigError
+from ehadata.errors import ConfigError, ResourceError
 
 #: Tasks kept in flight per worker.
 IN_FLIGHT_PER_WORKER = 2
+#: Most local worker processes accepted.
+MAX_WORKERS = 1024
+#: Interval at which a worker checks that its parent is alive [s].
+PARENT_POLL_S = 1.0
+#: ``prctl`` option: the signal a process receives when its parent dies (linux/prctl.h).
+_PR_SET_PDEATHSIG = 1
+
+
+def _watch_parent(parent_pid: int) -> None:
+    while True:
+        time.sleep(PARENT_POLL_S)
+        if os.getppid() != parent_pid:
+            os._exit(1)
+
+
+def _worker_init(parent_pid: int) -> None:
+    """Set up a worker: ignore SIGINT, die with the parent."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    if sys.platform.startswith("linux"):
+        try:
+            ctypes.CDLL(None, use_errno=True).prctl(_PR_SET_PDEATHSIG, int(signal.SIGKILL), 0, 0, 0)
+        except (OSError, AttributeError):
+            pass
+    if os.getppid() != parent_pid:  # the parent died before the kernel was told
+        os._exit(1)
+    threading.Thread(target=_watch_parent, args=(parent_pid,), name="watch-parent", daemon=True).start()
+
+
+def available_cpus() -> int:
+    """CPUs this process may run on."""
+    return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
+
+
+def check_workers(workers: Any) -> int:
+    """``workers`` if it is an integer in [1, MAX_WORKERS]; ConfigError otherwise."""
+    if isinstance(workers, bool) or not isinstance(workers, int) or not 1 <= workers <= MAX_WORKERS:
+        raise ConfigError(f"--workers must be an integer in [1, {MAX_WORKERS}]; got {workers!r}")
+    return workers
 
 
 class Executor(Protocol):
@@ -65,11 +117,9 @@ class ProcessExecutor:
     """
 
     def __init__(self, workers: int) -> None:
-        if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
-            raise ConfigError(f"--workers must be an integer >= 1; got {workers!r}")
-        self.workers = workers
-        self._pool = ProcessPoolExecutor(max_workers=workers,
-                                         mp_context=multiprocessing.get_context("spawn"))
+        self.workers = check_workers(workers)
+        self._pool = ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn"),
+                                         initializer=_worker_init, initargs=(os.getpid(),))
 
     def map_unordered(self, fn: Callable, items: Iterable) -> Iterator[Any]:
         """Yield ``fn(item)`` for every item, in completion order."""
@@ -88,18 +138,37 @@ class ProcessExecutor:
             done, _ = wait(pending, return_when=FIRST_COMPLETED)
             for future in done:
                 pending.discard(future)
-                yield future.result()
+                try:
+                    result = future.result()
+                except BrokenProcessPool:
+                    raise ResourceError("a worker process died (killed from outside, or by the system "
+                                        "for lack of memory); the finished tasks are kept: run again with "
+                                        "--resume, with fewer --workers if memory is short") from None
+                yield result
             refill()
 
     def close(self) -> None:
         """Shut the pool down, cancelling tasks not started."""
         self._pool.shutdown(wait=True, cancel_futures=True)
 
+    def terminate(self) -> None:
+        """Kill the workers at once (running tasks are lost) and shut the pool down."""
+        # the pool keeps its processes in ``_processes`` (pid -> Process) until it shuts down
+        processes = list((getattr(self._pool, "_processes", None) or {}).values())
+        for process in processes:
+            process.kill()
+        for process in processes:
+            process.join(timeout=10.0)
+        self._pool.shutdown(wait=True, cancel_futures=True)
+
     def __enter__(self) -> ProcessExecutor:
         return self
 
-    def __exit__(self, *exc) -> None:
-        self.close()
+    def __exit__(self, exc_type, *exc) -> None:
+        if exc_type is None:
+            self.close()
+        else:
+            self.terminate()
 
 
 class DaskExecutor:
@@ -180,6 +249,6 @@ def make_executor(*, workers: int = 1, dask_address: str | None = None):
     """The executor for ``--workers N`` or ``--dask ADDRESS``."""
     if dask_address is not None:
         return DaskExecutor(dask_address)
-    if workers == 1:
+    if check_workers(workers) == 1:
         return SerialExecutor()
     return ProcessExecutor(workers)

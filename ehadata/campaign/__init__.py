@@ -6,7 +6,7 @@
 * :mod:`~ehadata.campaign.plan` turns a campaign into validated, seeded runs.
 """
 
-from ehadata.campaign.plan import RunPlan, noise_seed, plan_runs, run_seed_sequence
+from ehadata.campaign.plan import Planner, RunPlan, noise_seed, plan_runs, run_seed_sequence
 from ehadata.campaign.spec import (
     ALWAYS_STORED,
     DEFAULT_GROUPS,
@@ -21,7 +21,7 @@ from ehadata.campaign.spec import (
 )
 
 __all__ = [
-    "ALWAYS_STORED", "DEFAULT_GROUPS", "SPLIT_NAMES", "Campaign", "FaultClass", "RunPlan",
+    "ALWAYS_STORED", "DEFAULT_GROUPS", "SPLIT_NAMES", "Campaign", "FaultClass", "Planner", "RunPlan",
     "Splits", "Sweep", "campaign_from_dict", "campaign_from_text", "load_campaign",
     "noise_seed", "plan_runs", "run_seed_sequence",
 ]

@@ -16,9 +16,11 @@ drawn from spawn key ``(class position, 2)``; so every split holds every class.
 
 from __future__ import annotations
 
+import bisect
 import copy
 import math
 import re
+from collections.abc import Iterator
 from dataclasses import dataclass
 
 import numpy as np
@@ -120,15 +122,15 @@ def _campaign_field(message: str, campaign: Campaign, cls: FaultClass) -> str:
     return "base." + match.group(1) + rest
 
 
-def _split_labels(campaign: Campaign, position: int, n: int) -> list[str]:
-    """Split of each of the ``n`` runs of the class at ``position``."""
+def _split_codes(campaign: Campaign, position: int, n: int) -> np.ndarray:
+    """Split of each of the ``n`` runs of the class at ``position``, as indices into SPLIT_NAMES."""
     quotas = [f * n for f in campaign.splits.fractions()]
     counts = [math.floor(q) for q in quotas]
     for i in sorted(range(3), key=lambda i: (-(quotas[i] - counts[i]), i))[: n - sum(counts)]:
         counts[i] += 1
-    labels = np.repeat(np.arange(3), counts)
+    labels = np.repeat(np.arange(3, dtype=np.int8), counts)
     rng = np.random.default_rng(run_seed_sequence(campaign.root_seed, position, PURPOSE_SPLIT))
-    return [SPLIT_NAMES[s] for s in rng.permutation(labels)]
+    return rng.permutation(labels)
 
 
 def _check_time_grid(campaign: Campaign, scenario, index: int, first) -> None:
@@ -148,6 +150,9 @@ def _check_time_grid(campaign: Campaign, scenario, index: int, first) -> None:
                 f"controller sample times; got \"controller\" with {first.sample_time_s} (run 0) "
                 f"and {scenario.sample_time_s} (run {index})")
         return
+    if interval > scenario.duration_s:
+        raise ConfigError(f"campaign.record_interval_s must be a float in (0, duration_s = {scenario.duration_s}] "
+                          f"[s]; got {interval}")
     ratio = interval / scenario.sample_time_s
     if round(ratio) < 1 or abs(ratio - round(ratio)) > 1e-9 * max(1.0, ratio):
         raise ConfigError(f"campaign.record_interval_s must be a multiple of the controller sample "
@@ -164,6 +169,78 @@ def _time_grid(scenario, interval: float) -> tuple[int, float]:
     return -(-scenario.n_samples // every), every * scenario.sample_time_s
 
 
+class Planner:
+    """The runs of a campaign, planned one at a time, in run order or by index.
+
+    Iterating gives every run in index order and also checks what must hold across runs
+    (one controller, one time grid); :meth:`plan` gives one run alone. Planning a run costs
+    the same either way, and memory does not grow with the number of runs but by the split
+    labels (one byte a run).
+
+    Parameters
+    ----------
+    campaign : Campaign
+        The campaign.
+    """
+
+    def __init__(self, campaign: Campaign) -> None:
+        self.campaign = campaign
+        self._starts = [0]
+        for cls in campaign.classes:
+            self._starts.append(self._starts[-1] + cls.runs)
+        self._splits: dict[int, np.ndarray] = {}
+
+    def __len__(self) -> int:
+        return self._starts[-1]
+
+    def planned(self, index: int):
+        """``(Scenario, RunPlan)`` of run ``index``: its validated scenario and its plan.
+
+        Raises
+        ------
+        ConfigError
+            The run's scenario is invalid (the message names the campaign field and the run).
+        """
+        from ehadata.scenario import scenario_from_dict
+
+        if not 0 <= index < len(self):
+            raise IndexError(f"run index {index} is not in 0..{len(self) - 1}")
+        position = bisect.bisect_right(self._starts, index) - 1
+        cls = self.campaign.classes[position]
+        k = index - self._starts[position]
+        if position not in self._splits:
+            self._splits[position] = _split_codes(self.campaign, position, cls.runs)
+        seed = noise_seed(self.campaign.root_seed, index)
+        where = f"run {index}, class {cls.name}"
+        try:
+            scenario = scenario_from_dict(run_dict(self.campaign, cls, index, k, seed), source=where)
+        except ConfigError as exc:
+            raise ConfigError(f"{_campaign_field(str(exc), self.campaign, cls)} ({where})") from None
+        plan = RunPlan(index=index, fault_class=cls.name, split=SPLIT_NAMES[self._splits[position][k]],
+                       noise_seed=seed, scenario=scenario.to_dict(),
+                       batch_key=(scenario.controller.name, scenario.duration_s, scenario.sample_time_s,
+                                  scenario.plant_step_s, scenario.u_max_v))
+        return scenario, plan
+
+    def plan(self, index: int) -> RunPlan:
+        """The plan of run ``index`` (its scenario validated; the cross-run checks are the iterator's).
+
+        Raises
+        ------
+        ConfigError
+            The run's scenario is invalid (the message names the campaign field and the run).
+        """
+        return self.planned(index)[1]
+
+    def __iter__(self) -> Iterator[RunPlan]:
+        first = None
+        for index in range(len(self)):
+            scenario, plan = self.planned(index)
+            _check_time_grid(self.campaign, scenario, index, first)
+            first = scenario if first is None else first
+            yield plan
+
+
 def plan_runs(campaign: Campaign) -> tuple[RunPlan, ...]:
     """Expand and validate every run of ``campaign``; no simulation happens here.
 
@@ -173,26 +250,4 @@ def plan_runs(campaign: Campaign) -> tuple[RunPlan, ...]:
         The first run whose scenario is invalid, naming the campaign field, the allowed values,
         the value given, the run and its class.
     """
-    from ehadata.scenario import scenario_from_dict
-
-    plans: list[RunPlan] = []
-    first = None
-    index = 0
-    for position, cls in enumerate(campaign.classes):
-        splits = _split_labels(campaign, position, cls.runs)
-        for k in range(cls.runs):
-            seed = noise_seed(campaign.root_seed, index)
-            where = f"run {index}, class {cls.name}"
-            try:
-                scenario = scenario_from_dict(run_dict(campaign, cls, index, k, seed), source=where)
-            except ConfigError as exc:
-                raise ConfigError(f"{_campaign_field(str(exc), campaign, cls)} ({where})") from None
-            _check_time_grid(campaign, scenario, index, first)
-            first = scenario if first is None else first
-            plans.append(RunPlan(
-                index=index, fault_class=cls.name, split=splits[k], noise_seed=seed,
-                scenario=scenario.to_dict(),
-                batch_key=(scenario.controller.name, scenario.duration_s, scenario.sample_time_s,
-                           scenario.plant_step_s, scenario.u_max_v)))
-            index += 1
-    return tuple(plans)
+    return tuple(Planner(campaign))

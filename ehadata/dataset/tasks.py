@@ -5,84 +5,144 @@ Runs are batched in run order among runs the simulator can take together (same
 depends on the campaign alone, never on the number of workers, so the shards (and hence
 the final file) are the same however the tasks are executed.
 
+A task carries the campaign and its run indices, not the runs' plans: the worker plans its
+own runs (:class:`~ehadata.campaign.Planner`, the same plans wherever it runs). So the
+coordinator keeps 8 bytes a run, whatever the number of runs, and the planning of a sweep is
+shared by its workers; the coordinator only validates every run first (and batches them,
+streaming, with :func:`batch_runs`).
+
 :func:`run_task` is what a worker executes: it must stay importable and picklable.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from array import array
+from collections.abc import Callable, Iterable, Iterator, Sequence
 from dataclasses import dataclass
 
-from ehadata.campaign import Campaign, RunPlan
+import numpy as np
+
+from ehadata.campaign import Campaign, Planner, RunPlan
 from ehadata.dataset.shards import build_shard, shard_name
 
 
 @dataclass(frozen=True, kw_only=True)
 class Task:
-    """One batch of runs and how to record them.
+    """One batch of runs of a campaign, and the simulator.
 
     Attributes
     ----------
-    plans : tuple of RunPlan
-        The runs, in increasing index.
-    record_interval_s : float or None
-        Recording interval passed to the simulator (None: the controller's sample time).
-    groups : tuple of str
-        Signal groups to record and store.
-    dtype : str
-        Storage type of float signals.
-    fingerprint : str
-        Campaign fingerprint written into the shard.
+    campaign : Campaign
+        The campaign (its recording interval, groups, dtype and fingerprint go into the shard).
+    runs : tuple of int
+        Run indices, increasing.
     simulate : callable
         The simulator, ``simulate(scenarios, *, seeds, record_interval_s, groups)``
         (:func:`ehadata.simulation.simulate`).
     """
 
-    plans: tuple[RunPlan, ...]
-    record_interval_s: float | None
-    groups: tuple[str, ...]
-    dtype: str
-    fingerprint: str
+    campaign: Campaign
+    runs: tuple[int, ...]
     simulate: Callable
-
-    @property
-    def runs(self) -> tuple[int, ...]:
-        """Run indices of the task."""
-        return tuple(p.index for p in self.plans)
 
     @property
     def shard(self) -> str:
         """File name of the task's shard."""
         return shard_name(self.runs)
 
+    @property
+    def plans(self) -> tuple[RunPlan, ...]:
+        """The plans of the runs (planned on each access)."""
+        planner = _planner(self.campaign)
+        return tuple(planner.plan(i) for i in self.runs)
+
+
+#: The planner of the last campaign a process planned (a worker serves one campaign).
+_PLANNER: list[Planner] = []
+
+
+def _planner(campaign: Campaign) -> Planner:
+    """A planner of ``campaign``, reused across the tasks of one campaign (it caches the splits)."""
+    if not _PLANNER or _PLANNER[0].campaign.fingerprint != campaign.fingerprint:
+        _PLANNER[:] = [Planner(campaign)]
+    return _PLANNER[0]
+
+
+class TaskLayout:
+    """The run indices of every task, ordered by first run, in 8 bytes a run.
+
+    Built by :func:`batch_runs`. ``layout[k]`` is the tuple of run indices of task ``k``.
+
+    Attributes
+    ----------
+    runs : ndarray of int64, shape (n_runs,)
+        The run indices, task after task.
+    starts : ndarray of int64, shape (n_tasks + 1,)
+        Task ``k`` is ``runs[starts[k]:starts[k + 1]]``.
+    """
+
+    def __init__(self, runs: np.ndarray, starts: np.ndarray) -> None:
+        self.runs = runs
+        self.starts = starts
+
+    def __len__(self) -> int:
+        return len(self.starts) - 1
+
+    def __getitem__(self, k: int) -> tuple[int, ...]:
+        return tuple(self.runs[self.starts[k]:self.starts[k + 1]].tolist())
+
+    def __iter__(self) -> Iterator[tuple[int, ...]]:
+        return (self[k] for k in range(len(self)))
+
+
+def batch_runs(keyed: Iterable[tuple[tuple, int]], runs_per_task: int) -> TaskLayout:
+    """Group runs into tasks from their ``(batch_key, index)`` pairs, streamed in run order.
+
+    A task takes runs of one key in run order, ``runs_per_task`` at a time. Memory holds
+    one open task per key and 8 bytes a run (16 while the tasks are sorted) for the others,
+    whatever the number of runs.
+    """
+    flat, starts = array("q"), array("q")
+    open_batches: dict[tuple, list[int]] = {}
+
+    def close(batch: list[int]) -> None:
+        starts.append(len(flat))
+        flat.extend(batch)
+
+    for key, index in keyed:
+        batch = open_batches.setdefault(key, [])
+        batch.append(index)
+        if len(batch) == runs_per_task:
+            close(open_batches.pop(key))
+    for batch in open_batches.values():
+        close(batch)
+    runs = np.frombuffer(flat, dtype=np.int64) if flat else np.zeros(0, dtype=np.int64)
+    begin = np.frombuffer(starts, dtype=np.int64) if starts else np.zeros(0, dtype=np.int64)
+    lengths = np.diff(np.append(begin, len(runs)))
+    order = np.argsort(runs[begin], kind="stable")
+    lengths = lengths[order]
+    sorted_starts = np.concatenate(([0], np.cumsum(lengths))).astype(np.int64)
+    # position p of sorted task j comes from begin[order[j]] + (p - sorted_starts[j])
+    gather = np.arange(len(runs)) + np.repeat(begin[order] - sorted_starts[:-1], lengths)
+    return TaskLayout(runs[gather], sorted_starts)
+
 
 def make_tasks(campaign: Campaign, plans: Sequence[RunPlan], simulate: Callable) -> tuple[Task, ...]:
     """Batch ``plans`` into tasks of at most ``campaign.runs_per_task`` compatible runs.
 
-    Tasks are ordered by their first run.
+    Tasks are ordered by their first run (see :func:`batch_runs`).
     """
-    open_batches: dict[tuple, list[RunPlan]] = {}
-    batches: list[list[RunPlan]] = []
-    for plan in plans:
-        batch = open_batches.get(plan.batch_key)
-        if batch is None or len(batch) == campaign.runs_per_task:
-            batch = open_batches[plan.batch_key] = []
-            batches.append(batch)
-        batch.append(plan)
-    return tuple(
-        Task(plans=tuple(b), record_interval_s=campaign.record_interval_s, groups=campaign.groups,
-             dtype=campaign.dtype, fingerprint=campaign.fingerprint, simulate=simulate)
-        for b in batches
-    )
+    layout = batch_runs(((p.batch_key, p.index) for p in plans), campaign.runs_per_task)
+    return tuple(Task(campaign=campaign, runs=runs, simulate=simulate) for runs in layout)
 
 
-def run_task(task: Task) -> tuple[str, bytes]:
-    """Simulate a task and encode it as a shard; return ``(shard name, file image)``."""
-    from ehadata.scenario import scenario_from_dict
-
-    scenarios = [scenario_from_dict(p.scenario) for p in task.plans]
-    result = task.simulate(scenarios, seeds=[p.noise_seed for p in task.plans],
-                           record_interval_s=task.record_interval_s, groups=task.groups)
-    image = build_shard(result, task.plans, fingerprint=task.fingerprint, dtype=task.dtype,
-                        groups=task.groups)
-    return task.shard, image
+def run_task(task: Task) -> tuple[str, int, bytes]:
+    """Plan and simulate a task and encode it as a shard; return ``(shard name, runs, file image)``."""
+    planner = _planner(task.campaign)
+    scenarios, plans = zip(*(planner.planned(i) for i in task.runs))
+    campaign = task.campaign
+    result = task.simulate(list(scenarios), seeds=[p.noise_seed for p in plans],
+                           record_interval_s=campaign.record_interval_s, groups=campaign.groups)
+    image = build_shard(result, plans, fingerprint=campaign.fingerprint, dtype=campaign.dtype,
+                        groups=campaign.groups)
+    return task.shard, len(task.runs), image

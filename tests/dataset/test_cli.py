@@ -60,7 +60,7 @@ def test_generate_refuses_existing_output_and_unwritable_paths(campaign_file, re
     code, _, err = run_cli(["generate", tmp_path / "missing.toml", "-o", tmp_path / "x.h5"], capsys)
     assert code == 2 and "missing.toml" in err and len(err.splitlines()) == 1
     code, _, err = run_cli(["generate", campaign_file, "-o", tmp_path / "x.h5", "--workers", "0"], capsys)
-    assert code == 2 and "--workers must be an integer >= 1; got 0" in err
+    assert code == 2 and "--workers must be an integer in [1, 1024]; got 0" in err
     assert not (tmp_path / "x.h5").exists() and not (tmp_path / "x.h5.parts").exists()
 
 
