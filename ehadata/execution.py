@@ -51,9 +51,8 @@ def _watch_parent(parent_pid: int) -> None:
             os._exit(1)
 
 
-def _worker_init(parent_pid: int) -> None:
-    """Set up a worker: ignore SIGINT, die with the parent."""
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
+def die_with_parent(parent_pid: int) -> None:
+    """Make this process (a child of ``parent_pid``) receive SIGKILL when its parent dies (Linux)."""
     if sys.platform.startswith("linux"):
         try:
             ctypes.CDLL(None, use_errno=True).prctl(_PR_SET_PDEATHSIG, int(signal.SIGKILL), 0, 0, 0)
@@ -61,6 +60,12 @@ def _worker_init(parent_pid: int) -> None:
             pass
     if os.getppid() != parent_pid:  # the parent died before the kernel was told
         os._exit(1)
+
+
+def _worker_init(parent_pid: int) -> None:
+    """Set up a worker: ignore SIGINT, die with the parent."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    die_with_parent(parent_pid)
     threading.Thread(target=_watch_parent, args=(parent_pid,), name="watch-parent", daemon=True).start()
 
 
