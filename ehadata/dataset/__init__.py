@@ -5,6 +5,8 @@
 * :mod:`~ehadata.dataset.shards` — per-task shard files, published atomically;
 * :mod:`~ehadata.dataset.tasks` — batching runs into tasks, and what a worker runs;
 * :mod:`~ehadata.dataset.merge` — assembling the final file;
+* :mod:`~ehadata.dataset.merge_process` — the merge in a process of its own, failed writes;
+* :mod:`~ehadata.dataset.lock` — one generation per output;
 * :mod:`~ehadata.dataset.generate` — the whole generation, with resume;
 * :mod:`~ehadata.dataset.validate`, :mod:`~ehadata.dataset.info` — checking and summarising;
 * :mod:`~ehadata.dataset.loader` — :func:`open_dataset` for analysers.

@@ -25,13 +25,8 @@ only its index; each task's runs are planned again where the task runs.
 
 from __future__ import annotations
 
-import errno
-import gc
 import json
-import os
-import re
 import shutil
-import signal
 import sys
 import time
 from collections.abc import Callable, Iterator
@@ -41,23 +36,19 @@ from typing import TextIO
 
 import numpy as np
 
-try:
-    import resource
-except ImportError:  # pragma: no cover - not on Windows
-    resource = None
-
 import ehadata
 from ehadata.campaign import Campaign, Planner, RunPlan
 from ehadata import budget
 from ehadata.dataset.lock import output_lock
-from ehadata.dataset.merge import merge_shards, temp_path
+from ehadata.dataset.merge import temp_path
+from ehadata.dataset.merge_process import run_merge, write_failure
 from ehadata.dataset.progress import Progress
 from ehadata.dataset.schema import SCHEMA, SCHEMA_VERSION, open_file
 from ehadata.dataset.shards import TEMP_PREFIX, check_shard, fsync_directory, publish_shard, shard_name
 from ehadata.dataset.tasks import Task, TaskLayout, batch_runs, run_task
 from ehadata.dataset.validate import DAMAGE, validate_dataset
-from ehadata.errors import ConfigError, DatasetError, EhadataError, ResourceError
-from ehadata.execution import available_cpus, die_with_parent, make_executor
+from ehadata.errors import ConfigError, DatasetError, ResourceError
+from ehadata.execution import available_cpus, make_executor
 
 #: Runs planned before the job is estimated (the first one, which warms caches, is not timed).
 PROBE_RUNS = 33
@@ -110,7 +101,6 @@ def file_attributes(campaign: Campaign, first: RunPlan) -> dict:
     }
 
 
-
 def _check_output(output: Path) -> None:
     """Refuse an output path that cannot be written (no side effects)."""
     if output.is_dir():
@@ -125,24 +115,6 @@ def _check_absent(output: Path) -> None:
         if existing.exists() or existing.is_symlink():
             raise ConfigError(f"-o {output}: {existing} already exists; pass --resume to finish "
                               f"or check it, or choose another output")
-
-
-def _write_failure(exc: OSError, path: Path, needed_bytes: int | None) -> ResourceError | DatasetError:
-    """The one-line error of a failed write of ``path`` (``needed_bytes``: what it needed)."""
-    where = path.parent
-    try:
-        free = budget.size_text(shutil.disk_usage(where).free)
-    except OSError:
-        free = "unknown"
-    need = f"about {budget.size_text(needed_bytes)}" if needed_bytes is not None else "more space"
-    then = "then run the same command with --resume (the published shards are kept)"
-    if exc.errno in (errno.ENOSPC, errno.EDQUOT):
-        return ResourceError(f"no space left writing {path}: it needs {need}, {free} are free in {where}; "
-                             f"free space, {then}")
-    if exc.errno == errno.EFBIG:
-        return ResourceError(f"cannot write {path}: it exceeds the file size limit of this process "
-                             f"(ulimit -f) or of the file system; it needs {need}; {then}")
-    return DatasetError(f"cannot write {path}: {exc.strerror or exc}; {then}")
 
 
 def _fingerprint(path: Path) -> str | None:
@@ -304,7 +276,7 @@ def _publish(parts: Path, name: str, image: bytes) -> None:
     try:
         publish_shard(parts, name, image)
     except OSError as exc:
-        failure = _write_failure(exc, parts / name, len(image))
+        failure = write_failure(exc, parts / name, len(image))
     else:
         return
     (parts / f"{TEMP_PREFIX}{name}").unlink(missing_ok=True)
@@ -333,10 +305,9 @@ def _merge(layout: _Layout, parts: Path, output: Path, campaign: Campaign, strea
                             f"shards' size), {budget.size_text(free)} are free in {output.parent}; free "
                             f"space, then run the same command with --resume (the shards are kept)")
     merging = Progress(campaign.n_runs, label="merge", stream=stream)
-    merge = _merge_in_child if hasattr(os, "fork") else _merge_here
     try:
-        merge(shards, temp, n_runs=campaign.n_runs, attributes=file_attributes(campaign, layout.first),
-              on_shard=merging.update, needed=needed)
+        run_merge(shards, temp, n_runs=campaign.n_runs, attributes=file_attributes(campaign, layout.first),
+                  on_shard=merging.update, needed=needed)
     except BaseException:
         temp.unlink(missing_ok=True)
         raise
@@ -348,117 +319,6 @@ def _merge(layout: _Layout, parts: Path, output: Path, campaign: Campaign, strea
                            f"in {parts}")
 
 
-def _merge_failure(exc: BaseException, temp: Path, needed: int) -> BaseException:
-    """What a failed merge raises: the error of a failed write, or ``exc`` itself."""
-    if isinstance(exc, (EhadataError, KeyboardInterrupt)) or not isinstance(exc, Exception):
-        return exc
-    seen = exc
-    while seen is not None:  # the first HDF5 error may hide behind the one its close raised
-        if isinstance(seen, OSError) and seen.errno is not None:
-            return _write_failure(seen, temp, needed)
-        # h5py reports HDF5's failed writes as RuntimeError or OSError, with the errno in the text
-        code = re.search(r"errno = (\d+)", str(seen))
-        if code:
-            return _write_failure(OSError(int(code.group(1)), os.strerror(int(code.group(1)))), temp, needed)
-        seen = seen.__cause__ or seen.__context__
-    text = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
-    return _diagnosed(temp, needed) or DatasetError(f"cannot write {temp}: {text}; the shards are kept: run the "
-                                                    f"same command with --resume")
-
-
-def _diagnosed(temp: Path, needed: int) -> ResourceError | DatasetError | None:
-    """The failed write that explains a merge's death, read from the machine; None if none does.
-
-    A file size limit below what the file needs, or a disk without room for the rest of it.
-    """
-    written = temp.stat().st_size if temp.exists() else 0
-    limit = resource.getrlimit(resource.RLIMIT_FSIZE)[0] if resource is not None else -1
-    if limit not in (-1, getattr(resource, "RLIM_INFINITY", -1)) and needed > limit:
-        return _write_failure(OSError(errno.EFBIG, os.strerror(errno.EFBIG)), temp, needed)
-    if shutil.disk_usage(temp.parent).free < needed - written:
-        return _write_failure(OSError(errno.ENOSPC, os.strerror(errno.ENOSPC)), temp, needed)
-    return None
-
-
-def _merge_here(shards: list[Path], temp: Path, *, n_runs: int, attributes: dict, on_shard: Callable,
-                needed: int) -> None:
-    """Merge in this process, translating a failed write."""
-    try:
-        merge_shards(shards, temp, n_runs=n_runs, attributes=attributes, on_shard=on_shard)
-    except BaseException as exc:  # noqa: BLE001 - translated or re-raised below
-        failure = _merge_failure(exc, temp, needed).with_traceback(None)
-    else:
-        return
-    gc.collect()
-    raise failure
-
-
-def _merge_in_child(shards: list[Path], temp: Path, *, n_runs: int, attributes: dict, on_shard: Callable,
-                    needed: int) -> None:
-    """Merge in a forked child process, which reports its progress and its failure through a pipe.
-
-    HDF5 cannot recover from a failed write (a full disk): freeing the file's objects then
-    crashes the process. The child that met it exits at once with its one-line error; the
-    coordinator, and what it holds (the lock, the shards), is unharmed. The child ignores the
-    stop signals (the coordinator kills it) and dies with the coordinator.
-    """
-    sys.stdout.flush()
-    sys.stderr.flush()
-    read_fd, write_fd = os.pipe()
-    parent = os.getpid()
-    pid = os.fork()
-    if pid == 0:  # the child: never returns
-        status = 1
-        try:
-            os.close(read_fd)
-            for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP):
-                signal.signal(sig, signal.SIG_IGN)
-            die_with_parent(parent)
-            with os.fdopen(write_fd, "w") as pipe:
-                def report(runs: int) -> None:
-                    pipe.write(f"{runs}\n")
-                    pipe.flush()
-
-                try:
-                    merge_shards(shards, temp, n_runs=n_runs, attributes=attributes, on_shard=report)
-                    status = 0
-                except BaseException as exc:  # noqa: BLE001 - reported to the coordinator
-                    failure = _merge_failure(exc, temp, needed)
-                    text = " ".join(str(failure).split()) or type(failure).__name__
-                    pipe.write(f"{type(failure).__name__} {text}\n")
-        finally:
-            os._exit(status)
-    os.close(write_fd)
-    reported = None
-    try:
-        with os.fdopen(read_fd) as pipe:
-            for line in pipe:
-                head, _, text = line.rstrip("\n").partition(" ")
-                if head.isdigit():
-                    on_shard(int(head))
-                else:
-                    reported = (head, text)
-    except BaseException:
-        os.kill(pid, signal.SIGKILL)
-        os.waitpid(pid, 0)
-        raise
-    _, status = os.waitpid(pid, 0)
-    if status == 0:
-        return
-    if reported is not None:
-        kind, text = reported
-        raise (ResourceError if kind == ResourceError.__name__ else DatasetError)(text)
-    raise _crash_cause(status, temp, needed)
-
-
-def _crash_cause(status: int, temp: Path, needed: int) -> ResourceError | DatasetError:
-    """Why a merge process died without a word (HDF5 may crash on a write it could not make)."""
-    how = (f"was killed by {signal.Signals(os.WTERMSIG(status)).name}" if os.WIFSIGNALED(status)
-           else f"exited with status {os.WEXITSTATUS(status)}")
-    return _diagnosed(temp, needed) or DatasetError(f"the merge into {temp} {how}; the shards are kept: run "
-                                                    f"the same command with --resume")
-
-
 def _publish_file(temp: Path, output: Path, parts: Path) -> None:
     """The last steps: remove the shards, rename the merged file into place, make it durable."""
     shutil.rmtree(parts, ignore_errors=True)
@@ -466,7 +326,7 @@ def _publish_file(temp: Path, output: Path, parts: Path) -> None:
         temp.replace(output)
         fsync_directory(output.parent)
     except OSError as exc:
-        raise _write_failure(exc, output, None) from None
+        raise write_failure(exc, output, None) from None
 
 
 def generate(campaign: Campaign, output: str | Path, *, workers: int | None = 1, resume: bool = False,

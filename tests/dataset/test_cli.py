@@ -2,15 +2,18 @@
 
 from __future__ import annotations
 
+import importlib
 import io
 import shutil
 
 import h5py
 import pytest
 
+from ehadata import budget, execution
 from ehadata.cli import main
 from ehadata.dataset import validate_dataset
 from ehadata.dataset.progress import Progress
+from ehadata.execution import SerialExecutor
 
 from .conftest import N_RUNS, TINY
 
@@ -153,3 +156,31 @@ def test_progress_redraws_in_place_on_a_terminal():
     progress.close()
     text = stream.getvalue()
     assert text.count("\r") == 2 and text.endswith("10/10 runs  5.0 runs/s  ETA 00:00  elapsed 00:02\n")
+
+
+GEN = importlib.import_module("ehadata.dataset.generate")
+
+
+@pytest.mark.parametrize("argv, cpus, memory_gib, workers, warned", [
+    (["--workers", "8"], 2, 64, 4, True),    # clamped to the 4 tasks, warned above the 2 CPUs
+    (["--workers", "2"], 2, 64, 2, False),
+    ([], 16, 64, 4, False),                  # default: the CPUs, at most one a task
+    ([], 16, 1, 2, False),                   # default: no more than the memory holds
+])
+def test_workers_are_clamped_and_warned(argv, cpus, memory_gib, workers, warned, campaign_file, reference,
+                                        tmp_path, capsys, monkeypatch):
+    made = []
+
+    def spy(**kwargs):  # the executor the generation asked for, run here in order
+        made.append(kwargs["workers"])
+        return SerialExecutor()
+
+    monkeypatch.setattr(GEN, "make_executor", spy)
+    monkeypatch.setattr(GEN, "available_cpus", lambda: cpus)
+    monkeypatch.setattr(execution, "available_cpus", lambda: cpus)
+    monkeypatch.setattr(budget, "machine_memory_bytes", lambda: memory_gib * 2**30)
+    out = tmp_path / "out.h5"
+    code, _, err = run_cli(["generate", campaign_file, "-o", out] + argv, capsys)
+    assert code == 0 and made == [workers] and out.read_bytes() == reference.read_bytes()
+    warning = f"ehadata generate: warning: --workers 8 is more than the {cpus} CPUs available"
+    assert (warning in err) == warned, err

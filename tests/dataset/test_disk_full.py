@@ -19,8 +19,9 @@ from ehadata.dataset.generate import parts_path
 from ehadata.dataset.lock import lock_path
 from ehadata.dataset.merge import temp_path
 
-GEN = importlib.import_module("ehadata.dataset.generate")
-REAL_MERGE = GEN.merge_shards
+#: Where the generator's merge calls the merge (in the process it forks).
+MERGE = importlib.import_module("ehadata.dataset.merge_process")
+REAL_MERGE = MERGE.merge_shards
 REPO = Path(__file__).parents[2]
 #: A generator process whose free-space checks see a huge disk: what is written then meets
 #: the real limits (another process filled the disk after the checks).
@@ -48,7 +49,7 @@ def _leaves_shards_only(out):
 
 
 def _generate_with_failed_merge(campaign_file, out, capsys, monkeypatch):
-    monkeypatch.setattr(GEN, "merge_shards", _merge_failing_at_the_first_shard)
+    monkeypatch.setattr(MERGE, "merge_shards", _merge_failing_at_the_first_shard)
     code, err = run_cli(["generate", campaign_file, "-o", out, "--workers", "1"], capsys)
     monkeypatch.undo()
     return code, err
