@@ -10,15 +10,18 @@ The estimates are upper bounds where they can be:
   (:data:`PROCESS_BYTES`), one task's record arrays (the simulator records every signal of
   every group in float64, int8 for flags) and twice the task's stored bytes (the shard image
   and the copy that travels back to the coordinator);
-* **the merge's memory**: the label columns, gathered in memory (about 2 kB a run, mostly the
-  scenario JSON), and a copy of one column as it is written;
+* **the merge's memory**: the label columns, gathered in memory (mostly the scenario JSON, a
+  few hundred bytes to a few kB a run), twice (each is converted as it is written);
 * **planning time**: the coordinator validates every run before anything is written; the
   time is measured on the first runs and extrapolated to all of them. (The workers plan their
   tasks' runs again, a small part of simulating them.)
+* **one simulated run** (``ehadata simulate``): its record arrays, the summary's arrays and,
+  with ``--csv``, the table built for the file (about 40 bytes a cell in memory, 25 on disk).
 
 The limits are the free space of the output's directory, the machine's memory (physical, or
-the cgroup limit when lower) and :data:`PLANNING_LIMIT_S`. :func:`refusal` states the first
-limit an estimate exceeds, as one line with both numbers.
+the cgroup limit when lower) and :data:`PLANNING_LIMIT_S`. :func:`generation_refusal` and
+:func:`simulation_refusal` state the first limit an estimate exceeds, as one line with the
+estimate and the limit.
 """
 
 from __future__ import annotations
@@ -36,6 +39,8 @@ PLANNING_LIMIT_S = 900.0
 SHORT_LABEL_BYTES = 32
 #: Fixed part of a file (attributes, dimension scales, B-trees) [bytes].
 FILE_OVERHEAD_BYTES = 2**20
+#: Float64 arrays a sample that ``ehadata simulate`` computes for its summary (tracking error).
+SUMMARY_ARRAYS = 3
 #: Bytes of one CSV cell (a float's repr and a comma) and of one cell while the CSV is built
 #: (float64 table, then a Python float and its list slot).
 CSV_CELL_BYTES = 25
@@ -222,7 +227,8 @@ def generation_refusal(estimate: GenerationEstimate, *, workers: int, output: Pa
 def simulation_refusal(size: RunSize, *, csv: Path | None, free_disk: int | None, memory: int) -> str | None:
     """The first limit ``ehadata simulate`` of one run of ``size`` exceeds, as one line; None when it fits."""
     cells = size.n_samples * (size.n_columns + 1)
-    needed = PROCESS_BYTES + size.recorded_bytes + (cells * CSV_BUILD_BYTES if csv is not None else 0)
+    needed = (PROCESS_BYTES + size.recorded_bytes + SUMMARY_ARRAYS * 8 * size.n_samples
+              + (cells * CSV_BUILD_BYTES if csv is not None else 0))
     if needed > memory:
         return (f"the run records {size.n_samples} samples and needs about {size_text(needed)} of memory"
                 f"{' with --csv' if csv is not None else ''}, more than this machine's {size_text(memory)}; "

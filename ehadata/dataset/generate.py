@@ -196,9 +196,8 @@ def _plan(planner: Planner, *, output: Path, workers: int | None, force: bool,
     """Validate every run and batch them into tasks, estimating the job after its first runs."""
     first: list[RunPlan] = []
     probed: list[int] = []
-    progress = Progress(len(planner), label="plan", stream=stream)
 
-    def keyed() -> Iterator[tuple[tuple, int]]:
+    def keyed(progress: Progress) -> Iterator[tuple[tuple, int]]:
         t0 = None
         for plan in planner:
             if plan.index == 0:
@@ -213,8 +212,8 @@ def _plan(planner: Planner, *, output: Path, workers: int | None, force: bool,
             yield plan.batch_key, plan.index
         progress.update(len(planner) - progress.done)
 
-    tasks = batch_runs(keyed(), planner.campaign.runs_per_task)
-    progress.close()
+    with Progress(len(planner), label="plan", stream=stream) as progress:
+        tasks = batch_runs(keyed(progress), planner.campaign.runs_per_task)
     return _Layout(tasks=tasks, first=first[0]), probed[0]
 
 
@@ -287,11 +286,10 @@ def _simulate(planner: Planner, layout: _Layout, todo: np.ndarray, done: int, pa
               simulate: Callable, stream: TextIO, executor) -> None:
     """Simulate and publish the ``todo`` tasks (``done`` runs have their shards already)."""
     tasks = (Task(campaign=planner.campaign, runs=layout.tasks[int(k)], simulate=simulate) for k in todo)
-    progress = Progress(len(planner), label="simulate", done=done, stream=stream)
-    for name, n_runs, image in executor.map_unordered(run_task, tasks):
-        _publish(parts, name, image)
-        progress.update(n_runs)
-    progress.close()
+    with Progress(len(planner), label="simulate", done=done, stream=stream) as progress:
+        for name, n_runs, image in executor.map_unordered(run_task, tasks):
+            _publish(parts, name, image)
+            progress.update(n_runs)
 
 
 def _merge(layout: _Layout, parts: Path, output: Path, campaign: Campaign, stream: TextIO) -> None:
@@ -304,14 +302,13 @@ def _merge(layout: _Layout, parts: Path, output: Path, campaign: Campaign, strea
         raise ResourceError(f"no space for the merge: {temp} needs about {budget.size_text(needed)} (the "
                             f"shards' size), {budget.size_text(free)} are free in {output.parent}; free "
                             f"space, then run the same command with --resume (the shards are kept)")
-    merging = Progress(campaign.n_runs, label="merge", stream=stream)
     try:
-        run_merge(shards, temp, n_runs=campaign.n_runs, attributes=file_attributes(campaign, layout.first),
-                  on_shard=merging.update, needed=needed)
+        with Progress(campaign.n_runs, label="merge", stream=stream) as merging:
+            run_merge(shards, temp, n_runs=campaign.n_runs, attributes=file_attributes(campaign, layout.first),
+                      on_shard=merging.update, needed=needed)
     except BaseException:
         temp.unlink(missing_ok=True)
         raise
-    merging.close()
     problems = validate_dataset(temp)
     if problems:
         temp.unlink(missing_ok=True)

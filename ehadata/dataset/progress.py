@@ -1,7 +1,9 @@
 """Progress report of a generation on stderr: runs done, runs/s and ETA.
 
 On a terminal the line is redrawn in place (``\\r``); otherwise (a log file, CI) a plain
-line is printed at most every ``interval_s`` seconds, and at the end.
+line is printed at most every ``interval_s`` seconds, and at the end. Used as a context
+manager, a report ends its line however the phase ends (an error message then starts a
+line of its own).
 """
 
 from __future__ import annotations
@@ -83,3 +85,9 @@ class Progress:
         if self._tty:
             self._stream.write("\n")
             self._stream.flush()
+
+    def __enter__(self) -> Progress:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
