@@ -12,10 +12,11 @@ file system.
 
 Local workers die with their coordinator, however it ends: on Linux each asks the kernel
 for SIGKILL when its parent dies (``prctl(PR_SET_PDEATHSIG)``), and everywhere a thread of
-each worker watches the parent's process id between tasks. Workers ignore SIGINT, so that
-Ctrl-C in a terminal (which signals the whole process group) reaches the coordinator alone,
-which stops them; an executor left by an exception kills its workers instead of waiting for
-their tasks.
+each worker watches the parent's process id between tasks. Workers ignore SIGINT from their
+first instruction (they are started while the coordinator ignores it, a disposition they
+inherit), so that Ctrl-C in a terminal, which signals the whole process group, reaches the
+coordinator alone, which stops them: an executor left by an exception kills its workers
+instead of waiting for their tasks.
 """
 
 from __future__ import annotations
@@ -28,6 +29,7 @@ import sys
 import threading
 import time
 from collections.abc import Callable, Iterable, Iterator
+from contextlib import contextmanager
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
 from typing import Any, Protocol
@@ -67,6 +69,19 @@ def _worker_init(parent_pid: int) -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     die_with_parent(parent_pid)
     threading.Thread(target=_watch_parent, args=(parent_pid,), name="watch-parent", daemon=True).start()
+
+
+@contextmanager
+def _sigint_ignored() -> Iterator[None]:
+    """Ignore SIGINT while processes are started, so that they start ignoring it too."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
 
 
 def available_cpus() -> int:
@@ -123,8 +138,9 @@ class ProcessExecutor:
 
     def __init__(self, workers: int) -> None:
         self.workers = check_workers(workers)
-        self._pool = ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn"),
-                                         initializer=_worker_init, initargs=(os.getpid(),))
+        with _sigint_ignored():  # the resource tracker may start here
+            self._pool = ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn"),
+                                             initializer=_worker_init, initargs=(os.getpid(),))
 
     def map_unordered(self, fn: Callable, items: Iterable) -> Iterator[Any]:
         """Yield ``fn(item)`` for every item, in completion order."""
@@ -136,7 +152,8 @@ class ProcessExecutor:
                 item = next(todo, _END)
                 if item is _END:
                     return
-                pending.add(self._pool.submit(fn, item))
+                with _sigint_ignored():  # a submit may start a worker
+                    pending.add(self._pool.submit(fn, item))
 
         refill()
         while pending:

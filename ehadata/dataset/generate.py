@@ -37,8 +37,8 @@ from typing import TextIO
 import numpy as np
 
 import ehadata
-from ehadata.campaign import Campaign, Planner, RunPlan
 from ehadata import budget
+from ehadata.campaign import Campaign, Planner, RunPlan
 from ehadata.dataset.lock import output_lock
 from ehadata.dataset.merge import temp_path
 from ehadata.dataset.merge_process import run_merge, write_failure
@@ -48,7 +48,7 @@ from ehadata.dataset.shards import TEMP_PREFIX, check_shard, fsync_directory, pu
 from ehadata.dataset.tasks import Task, TaskLayout, batch_runs, run_task
 from ehadata.dataset.validate import DAMAGE, validate_dataset
 from ehadata.errors import ConfigError, DatasetError, ResourceError
-from ehadata.execution import available_cpus, make_executor
+from ehadata.execution import available_cpus, check_workers, make_executor
 
 #: Runs planned before the job is estimated (the first one, which warms caches, is not timed).
 PROBE_RUNS = 33
@@ -161,11 +161,11 @@ class _Layout:
 
 
 def _probe(planner: Planner, first: RunPlan, planning_s_per_run: float, *, output: Path, workers: int | None,
-           force: bool, stream: TextIO) -> int:
+           remote: bool, force: bool, stream: TextIO) -> int:
     """Estimate the generation from its first runs; refuse it if it does not fit; return the workers.
 
-    ``workers`` None stands for as many as fit; 0 for remote workers (only the coordinator's
-    memory is checked).
+    ``workers`` None stands for as many as fit. ``remote`` workers (Dask) are not held to
+    this machine's memory; the coordinator's merge is.
     """
     from ehadata.scenario import scenario_from_dict
 
@@ -178,9 +178,11 @@ def _probe(planner: Planner, first: RunPlan, planning_s_per_run: float, *, outpu
                                           published_bytes=_published_bytes(output))
     memory = budget.machine_memory_bytes()
     n_tasks = -(-len(planner) // campaign.runs_per_task)
-    if workers is None:  # as many as the CPUs, the tasks and the memory allow
+    if remote:
+        workers = 0
+    elif workers is None:  # as many as the CPUs, the tasks and the memory allow
         workers = max(1, min(available_cpus(), n_tasks, estimate.workers_that_fit(memory)))
-    elif workers:
+    else:
         workers = min(workers, n_tasks)
     refusal = budget.generation_refusal(estimate, workers=workers, output=output,
                                         free_disk=budget.free_disk_bytes(output.parent), memory=memory)
@@ -191,7 +193,7 @@ def _probe(planner: Planner, first: RunPlan, planning_s_per_run: float, *, outpu
     return workers
 
 
-def _plan(planner: Planner, *, output: Path, workers: int | None, force: bool,
+def _plan(planner: Planner, *, output: Path, workers: int | None, remote: bool, force: bool,
           stream: TextIO) -> tuple[_Layout, int]:
     """Validate every run and batch them into tasks, estimating the job after its first runs."""
     first: list[RunPlan] = []
@@ -206,7 +208,7 @@ def _plan(planner: Planner, *, output: Path, workers: int | None, force: bool,
             if plan.index == min(PROBE_RUNS, len(planner)) - 1:
                 per_run = (time.perf_counter() - t0) / max(1, plan.index) if plan.index else 0.0
                 probed.append(_probe(planner, first[0], per_run, output=output, workers=workers,
-                                     force=force, stream=stream))
+                                     remote=remote, force=force, stream=stream))
             if plan.index % 64 == 63:
                 progress.update(64)
             yield plan.batch_key, plan.index
@@ -368,6 +370,8 @@ def generate(campaign: Campaign, output: str | Path, *, workers: int | None = 1,
     output = Path(output)
     stream = sys.stderr if stream is None else stream
     _check_output(output)
+    if workers is not None and dask_address is None:
+        check_workers(workers)
     if simulate is None:
         from ehadata.simulation import simulate
     with output_lock(output):
@@ -378,8 +382,8 @@ def generate(campaign: Campaign, output: str | Path, *, workers: int | None = 1,
                                      elapsed_s=time.monotonic() - t0)
         parts = _check_parts(output, campaign)
         planner = Planner(campaign)
-        layout, workers = _plan(planner, output=output, workers=0 if dask_address else workers, force=force,
-                                stream=stream)
+        layout, workers = _plan(planner, output=output, workers=workers, remote=dask_address is not None,
+                                force=force, stream=stream)
         todo, done = _todo(layout, parts, campaign, resume)
         # connect first: a wrong --dask address must fail before anything is written
         with make_executor(workers=max(1, min(workers, len(todo))), dask_address=dask_address) as executor:
