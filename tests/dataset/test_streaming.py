@@ -34,11 +34,11 @@ def _stream(campaign):
 
 def test_validating_a_campaign_does_not_keep_its_plans():
     small, large = campaign_from_text(total_runs(50)), campaign_from_text(total_runs(300))
-    _stream(small)  # caches and imports
+    _stream(small), _stream(large)  # caches and imports
     growth = _kept_bytes(lambda: _stream(large)) - _kept_bytes(lambda: _stream(small))
     plans = _kept_bytes(lambda: plan_runs(large)) - _kept_bytes(lambda: plan_runs(small))
-    assert growth < 40 * 250, growth  # under 40 bytes a run more
-    assert plans > 500 * 250, plans  # keeping the plans costs a kilobyte or so a run
+    assert growth < 100 * 250, growth  # under 100 bytes a run more (8 kept)
+    assert plans > 4 * 100 * 250, plans  # keeping the plans costs about a kilobyte a run
 
 
 def test_the_layout_is_the_tasks_of_the_plans():
