@@ -16,6 +16,11 @@ Python: the controller stepped in Python and the plant integrated by scipy ``sol
 (Radau, rtol 1e-6) restarted at every control sample (zero-order hold). It is timed on a
 short run (``--baseline-duration``) and scaled per simulated second; the ratio is printed.
 
+Every figure is also printed as a multiple of the speed anchor (``benchmarks/anchoring.py``),
+sampled before each timed repeat and after the last: that ratio, not the milliseconds, is what
+compares across machines and hours. The process pool's figure is wall time x workers per run,
+which includes whatever else the machine runs.
+
     python benchmarks/bench_simulate.py [--runs 256] [--repeats 3] [--controller ch4-proposed]
 """
 
@@ -27,9 +32,12 @@ import resource
 import statistics
 import time
 from concurrent.futures import ProcessPoolExecutor
+from dataclasses import replace
 
 import numpy as np
 from scipy.integrate import solve_ivp
+
+from anchoring import Anchor, interleaved, print_summary
 
 from ehadata.faults import fault_table
 from ehadata.plant import plant_derivatives
@@ -113,47 +121,54 @@ def main() -> None:
     args = ap.parse_args()
     if args.record_interval == 0:
         args.record_interval = None
+    scale = 30.0 / args.duration  # every figure per 30 s run
 
     simulate(scenarios(2, args.controller, 0.01), record_interval_s=None)  # compile / load the cache
-    per_run, sys_per_run = [], []
-    for r in range(args.repeats):
-        user, system = time_batch(scenarios(args.runs, args.controller, args.duration, seed=r), args.record_interval)
-        per_run.append((user + system) / args.runs)
-        sys_per_run.append(system / args.runs)
-        print(f"repeat {r}: {user + system:.2f} s CPU ({system:.2f} s system) for {args.runs} runs -> "
-              f"{per_run[-1] * 1e3:.1f} ms/run")
-    med = statistics.median(per_run)
+    anchor = Anchor.load()
+    system_ms = []
 
-    thesis = {}
+    def mix(r):
+        user, system = time_batch(scenarios(args.runs, args.controller, args.duration, seed=r), args.record_interval)
+        system_ms.append(1e3 * system / args.runs * scale)
+        print(f"repeat {r}: {user + system:.2f} s CPU ({system:.2f} s system) for {args.runs} runs", flush=True)
+        return 1e3 * (user + system) / args.runs * scale
+
+    figures = [interleaved("realistic mix (CPU, user + system)", anchor, mix, args.repeats)]
     if args.controller.startswith("ch4-"):
         for name, fault in (("C4-S1", False), ("C4-S2", True)):
-            scs = [ch4_scenario(args.controller, fault=fault)] * args.runs
-            thesis[name] = statistics.median(sum(time_batch(scs, args.record_interval)) / args.runs
-                                             for _ in range(args.repeats))
+            base = ch4_scenario(args.controller, fault=fault)
+            scs = [replace(base, duration_s=args.duration) if args.duration != base.duration_s else base] * args.runs
+            figures.append(interleaved(f"thesis {name}, ideal sensors (CPU)", anchor,
+                                       lambda r, scs=scs: 1e3 * sum(time_batch(scs, args.record_interval))
+                                       / args.runs * scale, args.repeats))
 
     with ProcessPoolExecutor(args.workers) as pool:
         list(pool.map(_pool_task, [(2, args.controller, 0.01, 0, None)] * args.workers))  # warm the workers
         chunk = max(1, args.runs // (4 * args.workers))
         tasks = [(chunk, args.controller, args.duration, 100 + i, args.record_interval)
                  for i in range(args.runs // chunk)]
-        t0 = time.perf_counter()
-        done = sum(pool.map(_pool_task, tasks))
-        wall = time.perf_counter() - t0
+
+        def pooled(r):
+            t0 = time.perf_counter()
+            done = sum(pool.map(_pool_task, tasks))
+            return 1e3 * (time.perf_counter() - t0) * args.workers / done * scale
+
+        figures.append(interleaved(f"realistic mix, {args.workers} workers (wall x workers)", anchor, pooled, 1))
 
     naive_baseline(naive_scenario(args.controller, 0.002))  # compile the batched step outside the timing
     base = naive_baseline(naive_scenario(args.controller, args.baseline_duration))
-    base_per_run = base / args.baseline_duration * args.duration
+    base_per_run = base / args.baseline_duration * args.duration * scale
+    med = figures[0].median_ms
     print()
-    print(f"controller {args.controller}, {args.duration:g} s per run, batches of {args.runs}, "
-          f"recorded every {args.record_interval or 'controller sample'} s")
-    print(f"compiled simulator: median {med * 1e3:.1f} ms CPU per run ({1 / med:.1f} runs/s per core), of which "
-          f"{statistics.median(sys_per_run) * 1e3:.1f} ms system time (page faults on the recorded output)")
-    for name, t in thesis.items():
-        print(f"thesis scenario {name} (ideal sensors), {args.runs} copies: median {t * 1e3:.1f} ms CPU per run")
-    print(f"process pool, {args.workers} workers: {done / wall:.1f} runs/s wall")
+    print(f"controller {args.controller}, {args.duration:g} s per run (figures scaled to 30 s), batches of "
+          f"{args.runs}, recorded every {args.record_interval or 'controller sample'} s")
+    print(f"system time of the mix (page faults on the recorded output): median "
+          f"{statistics.median(system_ms):.1f} ms per run")
+    print(f"process pool, {args.workers} workers: {1e3 * args.workers / figures[-1].median_ms:.1f} runs/s wall")
     print(f"naive baseline (Python controller + solve_ivp Radau restarted every sample): "
           f"{base_per_run:.1f} s CPU per run (measured on {args.baseline_duration:g} s, scaled)")
-    print(f"speed-up over the naive baseline: {base_per_run / med:.0f}x")
+    print(f"speed-up over the naive baseline: {1e3 * base_per_run / med:.0f}x")
+    print_summary(figures, anchor)
 
 
 if __name__ == "__main__":
