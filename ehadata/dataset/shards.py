@@ -8,7 +8,7 @@ generator never damages a published one.
 
 A shard holds the ``run`` indices, the ``time`` grid, every stored signal (same dtype,
 chunking and filters as the final file, so that merging copies compressed chunks as they
-are), the label columns, and the attributes ``schema``, ``kind = "shard"``,
+are; the chunks are encoded by :mod:`ehadata.dataset.chunks`), the label columns, and the attributes ``schema``, ``kind = "shard"``,
 ``campaign_sha256``, ``versions`` and, last, ``complete = 1``.
 """
 
@@ -21,6 +21,7 @@ from pathlib import Path
 import numpy as np
 
 from ehadata.campaign import RunPlan
+from ehadata.dataset.chunks import write_signal
 from ehadata.dataset.labels import run_labels
 from ehadata.dataset.schema import (LABELS, RESERVED, SCHEMA, SCHEMA_VERSION, create_signal, encode_strings,
                                     filters, open_file, signal_dtype, spec_to_attr, versions)
@@ -80,7 +81,7 @@ def build_shard(result: SimulationResult, plans: Sequence[RunPlan], *, fingerpri
                                    f"reserved: {', '.join(RESERVED)}")
             data = np.asarray(result.signals[name])
             dset = create_signal(f, spec, data.shape, signal_dtype(data, dtype))
-            dset[...] = data.astype(dset.dtype)
+            write_signal(dset, data)
             dset.attrs["spec"] = spec_to_attr(spec)
         labels = run_labels(plans, result)
         for column in LABELS:

@@ -1,0 +1,94 @@
+"""Signal chunks encoded by the writer itself, laid out exactly as HDF5's filter pipeline does.
+
+Every stored signal is chunked one run per chunk and filtered by byte shuffle, deflate and
+Fletcher-32 (:func:`ehadata.dataset.schema.filters`, the netCDF-4-compatible filters). HDF5
+deflates through zlib, whose level 1 is most of a shard's encoding cost (about 17 ms of CPU
+per 30 s run recorded at 1 kHz, a third of the run's simulation). :func:`write_signal` instead
+runs the same pipeline here and hands the finished chunks to HDF5 with ``write_direct_chunk``:
+
+1. the run's values in the storage type, byte-shuffled (byte ``j`` of every element, for
+   ``j = 0 .. itemsize - 1``, as HDF5's shuffle filter orders them);
+2. deflated into a zlib stream by ISA-L (``isal``, level 1): any inflater reads it, and it
+   costs about a seventh of zlib's level 1 for 4 % more bytes;
+3. HDF5's Fletcher-32 of that stream appended, little-endian (:func:`fletcher32`).
+
+The dataset keeps its declared filters, so every reader (h5py, netCDF-4, MATLAB) decodes it
+as before, and reading verifies the checksums; only the compressed bytes differ from zlib's.
+ISA-L gives the same bytes for the same input on every x86-64 CPU with SSE4.2 (its CPU-specific
+kernels agree there), so the same runs still give the same shard and the same file.
+"""
+
+from __future__ import annotations
+
+import h5py
+import numba as nb
+import numpy as np
+from isal import isal_zlib
+
+from ehadata import _jit  # noqa: F401  (interleaves the loops compiled below; see ehadata._jit)
+
+#: ISA-L's compression level (0-3; 1 is its fastest level with Huffman tables fitted to the data)
+ISAL_LEVEL = 1
+#: Words summed at once by :func:`fletcher32` (the weighted block sum stays below 2**57)
+_FLETCHER_BLOCK = 1 << 20
+
+
+@nb.njit(cache=True, error_model="numpy")
+def _fletcher32_sums(data, block_words):
+    """``(s1, s2 mod 65535)`` of :func:`fletcher32` for a uint8 array: ``s1 = sum w_i``, ``s2 = sum of
+    the running s1``, summed ``block_words`` words at a time (so that the sums fit in int64)."""
+    n_words = (data.size + 1) // 2
+    s1 = 0
+    s2 = 0
+    for start in range(0, n_words, block_words):
+        stop = min(start + block_words, n_words)
+        block = 0
+        weighted = 0
+        for i in range(start, stop):
+            low = np.int64(data[2 * i + 1]) if 2 * i + 1 < data.size else np.int64(0)
+            word = (np.int64(data[2 * i]) << 8) | low
+            block += word
+            weighted += (stop - i) * word  # word i is in the running sums from i to the block's end
+        s2 = (s2 + weighted + s1 * (stop - start)) % 65535
+        s1 += block
+    return s1, s2
+
+
+def fletcher32(data: bytes | np.ndarray, *, block_words: int = _FLETCHER_BLOCK) -> int:
+    """HDF5's Fletcher-32 checksum of ``data`` (``H5_checksum_fletcher32``).
+
+    HDF5 sums the big-endian 16-bit words ``w_1 .. w_n`` of the data (an odd last byte is the
+    high byte of a last word) with end-around carry, ``s1 = sum w_i`` and ``s2 = sum of the
+    running s1``, folded to 16 bits every 360 words. Folding keeps a sum's value modulo 65535
+    and never turns a positive sum into 0, so each result is 0 for a zero sum and
+    ``(sum - 1) mod 65535 + 1`` otherwise; both come from exact integer sums here
+    (:func:`_fletcher32_sums`, ``block_words`` words at a time: any block size in
+    ``[1, 2**20]`` gives the same checksum). Returns ``(s2 << 16) | s1``.
+    """
+    b = np.frombuffer(data, np.uint8) if isinstance(data, (bytes, bytearray, memoryview)) else data.view(np.uint8)
+    s1, s2 = _fletcher32_sums(b.reshape(-1), block_words)
+    if s1 == 0:
+        return 0
+    return ((s2 or 65535) << 16) | ((s1 - 1) % 65535 + 1)
+
+
+def encode_chunk(shuffled: np.ndarray) -> bytes:
+    """A chunk as HDF5 stores it: the deflated shuffled bytes, then their Fletcher-32."""
+    stream = isal_zlib.compress(shuffled, ISAL_LEVEL)
+    return stream + fletcher32(stream).to_bytes(4, "little")
+
+
+def write_signal(dset: h5py.Dataset, data: np.ndarray) -> None:
+    """Write ``data`` (run first, same shape as ``dset``) into ``dset`` chunk by chunk, one run per
+    chunk, encoded here (the dataset must be chunked ``(1,) + shape[1:]`` with the schema's
+    filters). The values are converted to the dataset's type as ``dset[...] = data`` would."""
+    if data.shape != dset.shape or dset.chunks != (1,) + dset.shape[1:]:
+        raise ValueError(f"write_signal needs data of the dataset's shape {dset.shape} and one run per chunk; "
+                         f"got data {data.shape}, chunks {dset.chunks}")
+    values = np.ascontiguousarray(data, dtype=dset.dtype)
+    size = values.dtype.itemsize
+    # byte j of every element together, run by run (HDF5's shuffle on each chunk)
+    shuffled = values.view(np.uint8).reshape(values.shape[0], -1, size).transpose(0, 2, 1).copy()
+    zeros = (0,) * (dset.ndim - 1)
+    for run in range(values.shape[0]):
+        dset.id.write_direct_chunk((run,) + zeros, encode_chunk(shuffled[run]), 0)
