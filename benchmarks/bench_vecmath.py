@@ -3,9 +3,10 @@
 For each function, an ``njit(error_model="numpy")`` loop ``out[i] = f(a[i])`` over 10^6
 float64 arguments (in the range the simulator uses) is timed with the vecmath function and
 with the libm one (``math.exp``, ``math.tanh``, ``np.cbrt(x * x)`` with the sign of x,
-``math.log``, ``math.cos(2 pi u)``, ``math.sin(2 pi u)``); the median of ``--repeats``
-wall-clock times is printed per element, with the ratio libm / vecmath (> 1: vecmath is
-faster). Compilation is done before timing.
+``math.log``, ``math.cos(2 pi u)``, ``math.sin(2 pi u)``); the median of ``--repeats`` CPU
+times (``time.process_time``: the other load of a shared machine distorts it less than wall
+time) is printed per element, with the ratio libm / vecmath (> 1: vecmath is faster).
+Compilation is done before timing.
 
     python benchmarks/bench_vecmath.py [--elements 1000000] [--repeats 5]
 """
@@ -76,9 +77,9 @@ def time_per_element_ns(loop, a: np.ndarray, repeats: int) -> float:
     loop(a, out)  # compile
     times = []
     for _ in range(repeats):
-        t0 = time.perf_counter()
+        t0 = time.process_time()
         loop(a, out)
-        times.append(time.perf_counter() - t0)
+        times.append(time.process_time() - t0)
     return statistics.median(times) / a.size * 1e9
 
 

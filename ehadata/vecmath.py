@@ -194,13 +194,32 @@ def exp(x):
 
 
 @nb.njit(cache=True, inline="always", error_model="numpy")
+def _exp_tanh_range(x):
+    """:func:`exp` for ``0 <= x <= 2 * 22`` (the arguments :func:`tanh` passes), with the same bits:
+    there neither of exp's clamps acts and ``2**n`` (``n <= 64``) is one normal scale factor, so
+    the clamps and the split of ``2**n`` into two factors (for gradual underflow) are left out."""
+    shifted = x * _INV_LN2 + _ROUND_MAGIC
+    n_float = shifted - _ROUND_MAGIC
+    n = float_bits(shifted) - _ROUND_MAGIC_BITS
+    hi = x - n_float * _LN2_HI
+    lo = n_float * _LN2_LO
+    r = hi - lo
+    r2 = r * r
+    r4 = r2 * r2
+    q = ((_E2 + r * _E3) + r2 * (_E4 + r * _E5)) + r4 * ((_E6 + r * _E7) + r2 * (_E8 + r * _E9)) \
+        + (r4 * r4) * ((_E10 + r * _E11) + r2 * (_E12 + r * _E13))
+    return (1.0 + (hi + (r2 * q - lo))) * _pow2(n)
+
+
+@nb.njit(cache=True, inline="always", error_model="numpy")
 def tanh(x):
     """Hyperbolic tangent for every double, branch-free; max error 1.31 ulp (measured).
 
     ``sign(x)`` times, for ``|x| < 0.625``, the Cephes rational ``|x| + |x| z P(z)/Q(z)``,
-    ``z = x^2``, and otherwise ``1 - 2/(e**(2|x|) + 1)`` with :func:`exp`. Both sides share one division (the
-    numerator and denominator are selected before it). Odd, ``tanh(-0) = -0``, exactly +-1 for
-    ``|x| > 19.06``, nan gives nan.
+    ``z = x^2``, and otherwise ``1 - 2/(e**(2|x|) + 1)`` with :func:`exp` (evaluated by
+    :func:`_exp_tanh_range`, which gives exp's bits on tanh's clamped arguments with fewer
+    operations). Both sides share one division (the numerator and denominator are selected before
+    it). Odd, ``tanh(-0) = -0``, exactly +-1 for ``|x| > 19.06``, nan gives nan.
     """
     a = abs(x)
     a = _TANH_ARG_MAX if a > _TANH_ARG_MAX else a  # nan passes
@@ -208,7 +227,7 @@ def tanh(x):
     z = x * x
     p = (_TANH_P0 * z + _TANH_P1) * z + _TANH_P2
     q = ((z + _TANH_Q0) * z + _TANH_Q1) * z + _TANH_Q2
-    e2a = exp(a + a)
+    e2a = _exp_tanh_range(a + a)
     numerator = a * z * p if rational else 2.0
     denominator = q if rational else e2a + 1.0
     ratio = numerator / denominator

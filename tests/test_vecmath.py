@@ -165,6 +165,15 @@ def test_tanh_at_the_switch_point():
     assert ulp_errors(elementwise("tanh")(x), np.tanh(x.astype(LONG))).max() <= MAX_ULPS["tanh"]
 
 
+def test_tanh_range_exp_has_exps_bits():
+    """tanh's exp without clamps and with one scale factor equals exp bit for bit on [0, 44]."""
+    rng = np.random.default_rng(13)
+    x = np.concatenate([rng.uniform(0.0, 44.0, N_SAMPLES), np.linspace(0.0, 44.0, 100_001),
+                        log_uniform(rng, -300, 1.64, signed=False), [0.0, 1.25, 44.0]])
+    np.testing.assert_array_equal(elementwise("_exp_tanh_range")(x).view(np.int64),
+                                  elementwise("exp")(x).view(np.int64))
+
+
 def test_signed_pow_two_thirds_is_odd_and_nearly_exact_on_cubes():
     x = samples("signed_pow_two_thirds")
     np.testing.assert_array_equal(elementwise("signed_pow_two_thirds")(-x), -elementwise("signed_pow_two_thirds")(x))
