@@ -8,7 +8,8 @@ generator never damages a published one.
 
 A shard holds the ``run`` indices, the ``time`` grid, every stored signal (same dtype,
 chunking and filters as the final file, so that merging copies compressed chunks as they
-are), the label columns (strings as netCDF-4 strings), and the attributes ``schema``,
+are; the chunks are encoded by :mod:`ehadata.dataset.chunks`), the label columns (strings as
+netCDF-4 strings), and the attributes ``schema``,
 ``schema_version``, ``kind = "shard"``, ``campaign_sha256``, ``versions``, ``date_created``
 (the UTC day it was simulated, see :func:`~ehadata.dataset.schema.creation_date`) and, last,
 ``metadata_sha256`` and ``complete = 1`` (:mod:`ehadata.dataset.integrity`).
@@ -23,6 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from ehadata.campaign import RunPlan
+from ehadata.dataset.chunks import write_signal
 from ehadata.dataset.integrity import metadata_problems, storage_problems, write_digest
 from ehadata.dataset.labels import run_labels
 from ehadata.dataset.schema import (LABELS, RESERVED, SCHEMA, SCHEMA_VERSION, create_signal, create_strings,
@@ -85,7 +87,7 @@ def build_shard(result: SimulationResult, plans: Sequence[RunPlan], *, fingerpri
                                    f"reserved: {', '.join(RESERVED)}")
             data = np.asarray(result.signals[name])
             dset = create_signal(f, spec, data.shape, signal_dtype(data, dtype))
-            dset[...] = data.astype(dset.dtype)
+            write_signal(dset, data)
             set_text(dset, "spec", spec_to_attr(spec))
         labels = run_labels(plans, result)
         for column in LABELS:
