@@ -23,6 +23,7 @@ COMMAND_MODULES = (
     "generate",
     "validate",
     "info",
+    "windows",
     "evaluate",
     "roc",
     "report",
