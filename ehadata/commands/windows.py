@@ -62,8 +62,12 @@ def run(args: argparse.Namespace) -> int:
     """Export; print a one-line summary on stderr; return 0."""
     from ehadata.learning import export_windows
 
-    history = "ehadata windows " + " ".join(shlex.quote(a) for a in sys.argv[2:]) \
-        if len(sys.argv) > 1 and sys.argv[1] == "windows" else "ehadata windows"
+    parts = [args.file, "-o", args.output, "--length-s", repr(args.length_s), "--stride-s", repr(args.stride_s),
+             "--start-s", repr(args.start_s), "--label", args.label]
+    for flag, value in (("--signals", args.signals), ("--groups", args.groups), ("--splits", args.splits)):
+        if value is not None:
+            parts += [flag, value]
+    history = "ehadata windows " + " ".join(shlex.quote(str(p)) for p in parts)
     s = export_windows(args.file, args.output, length_s=args.length_s, stride_s=args.stride_s,
                        start_s=args.start_s, label=args.label, signals=_names(args.signals),
                        groups=_names(args.groups), splits=_names(args.splits), overwrite=args.overwrite,

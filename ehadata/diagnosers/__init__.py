@@ -11,6 +11,7 @@ name                      what                                                  
 ``pca``                   PCA T^2 / SPE on windowed features                     no
 ``iforest``               isolation forest on windowed features                  no
 ``random-forest``         random-forest window classifier                        yes
+``minirocket``            MiniRocket window features + logistic regression       yes
 ``nuio-replay``           ch6 NUIO bank |f_hat_si|/mu_i recomputed offline       yes
 ``eso-replay``            ch6 ESO estimates |phi_hat| recomputed offline         no
 ``ndo-replay``            ch5 NDO-2 bias and RLS 1 - nu_hat recomputed offline   no
@@ -25,6 +26,7 @@ from ehadata.diagnosers.base import Diagnoser, NotFittedError
 from ehadata.diagnosers.fdtde import FdtdeReplay, FdtdeStored
 from ehadata.diagnosers.kalman import Ekf, Ukf
 from ehadata.diagnosers.learned import IsolationForestDetector, PcaT2Spe, RandomForestIsolator, grouped_folds
+from ehadata.diagnosers.minirocket import MiniRocketIsolator
 from ehadata.diagnosers.observers import EsoReplay, NdoReplay, NuioReplay
 from ehadata.diagnosers.runs import HEALTHY, Runs
 from ehadata.diagnosers.stored import StoredResidual
@@ -32,7 +34,7 @@ from ehadata.errors import ConfigError
 
 DIAGNOSERS: dict[str, type[Diagnoser]] = {
     c.name: c for c in (FdtdeStored, FdtdeReplay, Ekf, Ukf, PcaT2Spe, IsolationForestDetector,
-                        RandomForestIsolator, NuioReplay, EsoReplay, NdoReplay, StoredResidual)
+                        RandomForestIsolator, MiniRocketIsolator, NuioReplay, EsoReplay, NdoReplay, StoredResidual)
 }
 #: Diagnosers ``ehadata report`` tries by default: every registered one except ``stored``
 #: (it needs ``signal=``) and ``ukf``. The UKF runs the same model and NIS test as the EKF at
@@ -56,5 +58,5 @@ def make_diagnoser(name: str, **params) -> Diagnoser:
 
 
 __all__ = ["DIAGNOSERS", "Diagnoser", "Ekf", "EsoReplay", "NdoReplay", "NuioReplay", "FdtdeReplay", "FdtdeStored", "HEALTHY",
-           "IsolationForestDetector", "NotFittedError", "PcaT2Spe", "RandomForestIsolator", "Runs",
+           "IsolationForestDetector", "MiniRocketIsolator", "NotFittedError", "PcaT2Spe", "RandomForestIsolator", "Runs",
            "StoredResidual", "Ukf", "DEFAULT_REPORT", "grouped_folds", "make_diagnoser"]

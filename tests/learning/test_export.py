@@ -40,7 +40,7 @@ def test_file_opens_with_the_netcdf4_engine_and_equals_the_arrays(tiny_file, exp
         assert f["time_since_onset_s"].attrs["units"] == "s"
         assert {"run", "split", "window_start_s", "window_end_s"} <= set(f["X"].coords)
         assert f.attrs["label_rule"] == "first-alarm" and f.attrs["window_length_s"] == 0.05
-        assert f.attrs["history"].startswith("ehadata windows")
+        assert f.attrs["history"].endswith("--length-s 0.05 --stride-s 0.025 --start-s 0.0 --label first-alarm")
         mem = windows(tiny_file, **KW)
         for name in mem.variables:
             assert mem[name].values.tolist() == f[name].values.tolist() or (
