@@ -323,9 +323,19 @@ class MiniRocketIsolator(Diagnoser):
         best = self.classes_[1:][np.argmax(faulty, axis=2)]
         return np.where(alarm, best, HEALTHY)
 
+    def isolation_vocabulary(self) -> tuple[str, ...]:
+        """``classes_``: ``"healthy"`` and the fault classes seen in training."""
+        self._check_fitted("classes_")
+        return tuple(str(c) for c in self.classes_)
+
+    def true_class(self, runs: Runs) -> np.ndarray:
+        """The campaign ``fault_class`` of every run (a class absent from training is outside the vocabulary)."""
+        return np.asarray(runs.labels["fault_class"]).astype(str)
+
     def __getstate__(self) -> dict:
-        state = self.__dict__.copy()
-        state["_memo"] = None
+        parent = getattr(super(), "__getstate__", None)
+        state = dict(parent() if parent is not None else self.__dict__)
+        state.pop("_memo", None)          # holds the last Runs scored, which do not pickle
         return state
 
 

@@ -89,3 +89,14 @@ def test_bad_window_is_refused(runs):
     with pytest.raises(ValueError, match="window_s must be at least 36 recording intervals"):
         MiniRocketIsolator(window_s=0.03).fit(runs.select(split="train"))
 
+
+
+def test_pickles_without_the_scored_runs_and_names_its_vocabulary(ev):
+    import pickle
+
+    d = ev.diagnoser
+    d.score(ev.heldout)                                    # memoises the last runs scored
+    clone = pickle.loads(pickle.dumps(d))
+    np.testing.assert_array_equal(clone.score(ev.heldout), ev.scores)
+    assert d.isolation_vocabulary() == tuple(d.classes_.tolist())
+    assert d.true_class(ev.heldout).tolist() == ev.heldout.labels["fault_class"].tolist()
