@@ -137,7 +137,7 @@ def breakdown(text: str, tmp: str) -> dict:
     rss[f"after {len(tasks)} tasks"] = _max_rss_mb()
     t0, w0 = clock(), time.perf_counter()
     merge_shards([parts / t.shard for t in tasks], Path(tmp) / "merged.h5", n_runs=len(plans),
-                 attributes=file_attributes(campaign, plans))
+                 attributes=file_attributes(campaign, plans[0]))
     times["merge"] = clock() - t0
     times["merge (wall: with its fsyncs)"] = time.perf_counter() - w0
     return {"times": times, "rss_mb": rss, "n_runs": len(plans), "n_tasks": len(tasks),

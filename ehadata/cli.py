@@ -34,6 +34,7 @@ COMMAND_MODULES = (
     "generate",
     "validate",
     "info",
+    "windows",
     "evaluate",
     "roc",
     "report",
