@@ -121,6 +121,10 @@ def _merge_in_child(shards: list[Path], temp: Path, *, n_runs: int, attributes: 
             for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP):
                 signal.signal(sig, signal.SIG_IGN)
             die_with_parent(parent)
+            # after a failed write, h5py's objects fail again as they are freed and print
+            # through both hooks; the one-line error sent below is the report, not those
+            sys.unraisablehook = lambda unraisable: None
+            sys.excepthook = lambda *exc_info: None
             with os.fdopen(write_fd, "w") as pipe:
                 def report(runs: int) -> None:
                     pipe.write(f"{runs}\n")

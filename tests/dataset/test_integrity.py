@@ -182,7 +182,7 @@ def test_external_storage_virtual_sources_and_links_are_refused(reference, tmp_p
 def test_check_shard_verifies_the_digest_and_refuses_external_storage(tmp_path):
     campaign = campaign_from_text(TINY)
     task = make_tasks(campaign, plan_runs(campaign), simulate=simulate)[1]
-    name, image = run_task(task)
+    name, _, image = run_task(task)
     sound = publish_shard(tmp_path, name, image)
     assert check_shard(sound, fingerprint=campaign.fingerprint, runs=task.runs) == []
 

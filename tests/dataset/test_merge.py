@@ -31,13 +31,13 @@ def shards(tmp_path_factory):
     campaign = campaign_from_text(TINY)
     plans = plan_runs(campaign)
     tasks = make_tasks(campaign, plans, simulate)
-    paths = [publish_shard(directory, *run_task(task)) for task in tasks]
+    paths = [publish_shard(directory, name, image) for name, _, image in map(run_task, tasks)]
     return campaign, plans, tasks, paths
 
 
 def _merge(shards, destination, **kwargs):
     campaign, plans, _, paths = shards
-    merge_shards(paths, destination, n_runs=len(plans), attributes=file_attributes(campaign, plans), **kwargs)
+    merge_shards(paths, destination, n_runs=len(plans), attributes=file_attributes(campaign, plans[0]), **kwargs)
 
 
 def test_merge_copies_every_compressed_chunk_unchanged(shards, reference, tmp_path):
@@ -99,15 +99,16 @@ def test_date_created_is_the_earliest_shard_day_unless_fixed(shards, tmp_path, m
     for k, task in enumerate(tasks):  # shards simulated on 2026-01-03, 02, 03, 03
         day = 2 if k == 1 else 3
         monkeypatch.setenv("SOURCE_DATE_EPOCH", str(1767225600 + (day - 1) * DAY))
-        paths.append(publish_shard(directory, *run_task(task)))
+        name, _, image = run_task(task)
+        paths.append(publish_shard(directory, name, image))
     monkeypatch.delenv("SOURCE_DATE_EPOCH")
     out = tmp_path / "dated.h5"
-    merge_shards(paths, out, n_runs=len(plans), attributes=file_attributes(campaign, plans))
+    merge_shards(paths, out, n_runs=len(plans), attributes=file_attributes(campaign, plans[0]))
     with h5py.File(out, "r") as f:
         assert f.attrs["date_created"] == b"2026-01-02"
         assert f.attrs["history"].startswith(b"2026-01-02 ehadata ")
     monkeypatch.setenv("SOURCE_DATE_EPOCH", str(1767225600 + 30 * DAY))
-    merge_shards(paths, out, n_runs=len(plans), attributes=file_attributes(campaign, plans))
+    merge_shards(paths, out, n_runs=len(plans), attributes=file_attributes(campaign, plans[0]))
     with h5py.File(out, "r") as f:
         assert f.attrs["date_created"] == b"2026-01-31"
     assert validate_dataset(out) == []
