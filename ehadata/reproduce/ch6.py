@@ -22,6 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ehadata.errors import bad_value
 from ehadata.reproduce import rms
 from ehadata.scenario import scenario_from_dict
 from ehadata.simulation import simulate
@@ -121,6 +122,25 @@ def calibrate_isolation(*, nuio_design: str = "printed", factor: float = 1.5) ->
 
 
 _OFF = {"position_threshold_m": 1.0, "velocity_threshold_m_s": 1.0, "pressure_threshold_pa": 1e7}
+#: Controllers whose healthy runs calibrate the working bank (DSESO equals the proposed loop
+#: while no alarm rises, so it adds nothing to a calibration with the alarms disabled).
+_CALIBRATION_CONTROLLERS = ("ch6-proposed", "ch6-dsnuio")
+
+
+def _calibration_runs(gains: dict, *, disturbance: str, sensors: str, runs_per_reference: int, seed: int):
+    """Healthy 25 s runs of the calibration set, one result per controller of
+    :data:`_CALIBRATION_CONTROLLERS`: references of cases 1 and 2, ``runs_per_reference``
+    noise seeds ``seed, seed + 1, ...`` each."""
+    if isinstance(runs_per_reference, bool) or not isinstance(runs_per_reference, int) or runs_per_reference < 1:
+        raise bad_value("runs_per_reference", "an integer >= 1", runs_per_reference)
+    for ctrl in _CALIBRATION_CONTROLLERS:
+        scs = []
+        for ref in CASES.values():
+            for k in range(runs_per_reference):
+                table = {"duration_s": DURATION_S, "controller": ctrl, "reference": ref,
+                         "disturbance": disturbance, "sensors": sensors, "seed": seed + k, "gains": gains}
+                scs.append(scenario_from_dict(table, source="ch6 bank calibration"))
+        yield simulate(scs, record_interval_s=RECORD_S)
 
 
 def calibrate_thresholds(*, nuio_design: str = "mixed", factor: float = 1.5,
@@ -135,27 +155,67 @@ def calibrate_thresholds(*, nuio_design: str = "mixed", factor: float = 1.5,
     tuple of 3 float
         μ₁ [m], μ₂ [m/s], μ₃ [Pa].
     """
+    return _max_estimates({"nuio_design": nuio_design, **_OFF}, factor=factor, disturbance=disturbance,
+                          sensors="ideal", runs_per_reference=1, seed=0)
+
+
+def _max_estimates(gains: dict, *, factor: float, **runs) -> tuple[float, float, float]:
     mx = np.zeros(3)
-    for ctrl in ("ch6-proposed", "ch6-dsnuio"):
-        res = simulate([scenario(ctrl, faults=(), reference=ref, disturbance=disturbance,
-                                 gains={"nuio_design": nuio_design, **_OFF}) for ref in CASES.values()],
-                       record_interval_s=RECORD_S)
-        for r in range(2):
+    for res in _calibration_runs(gains, **runs):
+        for r in range(res.n_runs):
             mx = np.maximum(mx, [float(np.nanmax(np.abs(res[e][r]))) for e in _ESTIMATES])
     return tuple(float(factor * m) for m in mx)
 
 
-def working_gains(thresholds: tuple[float, float, float] | None = None) -> dict:
+def calibrate_working_bank(*, sensors: str = "realistic", runs_per_reference: int = 16, seed: int = 7000,
+                           factor: float = 1.5, disturbance: str = "ch6") -> dict:
+    """Thresholds μ_i and isolation thresholds ρ_i of :func:`working_gains` for ``sensors``.
+
+    The calibration rule of [DEF-22] and [DEF-23] (factor x the healthy maximum) on the runs of
+    the working configuration itself: healthy 25 s runs of ch6-proposed and ch6-dsnuio with
+    ``disturbance`` and ``sensors``, references of cases 1 and 2, ``runs_per_reference`` noise
+    seeds ``seed, seed + 1, ...`` each (so 4 x ``runs_per_reference`` runs):
+
+    1. μ_i = factor x max |f̂_si| with the alarms disabled (the loops never reconfigure), over
+       every run and every sample from t = 0 (the in-loop bank has no arming time);
+    2. ρ_i = factor x max r_i with those μ (the innovations are weighted by W_y = diag(1/μ),
+       so ρ follows μ; no alarm rises on these runs by construction), at least 1e-6: Design
+       B's NUIO1 has no innovation (r₁ ≡ 0), so ρ₁ is the floor and NUIO1 is always
+       consistent with the data.
+
+    Returns
+    -------
+    dict
+        ``{"thresholds_si": (μ₁ [m], μ₂ [m/s], μ₃ [Pa]), "isolation_thresholds": (ρ₁, ρ₂, ρ₃)}``.
+    """
+    runs = {"disturbance": disturbance, "sensors": sensors, "runs_per_reference": runs_per_reference, "seed": seed}
+    mu = _max_estimates({**working_gains((1.0, 1.0, 1.0)), **_OFF}, factor=factor, **runs)
+    mx = np.zeros(3)
+    for res in _calibration_runs(working_gains(mu), **runs):
+        for r in range(res.n_runs):
+            mx = np.maximum(mx, [float(np.nanmax(res[name][r])) for name in _RESIDUALS])
+    rho = tuple(max(1e-6, float(factor * m)) for m in mx)
+    return {"thresholds_si": mu, "isolation_thresholds": rho}
+
+
+def working_gains(thresholds: tuple[float, float, float] | None = None,
+                  isolation_thresholds: tuple[float, float, float] | None = None) -> dict:
     """The reconfigurable configuration that works with a position(-and-pressure) fault.
 
     Mixed NUIO bank (Design B for NUIO1 and NUIO3, A for NUIO2), thresholds by the
     calibration rule on healthy ``ch6`` runs (:func:`calibrate_thresholds`), and w_b(x₃, u)
     evaluated at x₃ = 0 in (6.45) and ESO 2, so that a pressure-sensor bias does not enter the
-    valve gain. Reconfiguration stays the thesis's: latched on the position alarm.
+    valve gain. Reconfiguration stays the thesis's: latched on the position alarm. With
+    ``isolation_thresholds`` (:func:`calibrate_working_bank`) the gains also set ρ_i.
     """
     mu = calibrate_thresholds() if thresholds is None else thresholds
-    return {"nuio_design": "mixed", "position_threshold_m": mu[0], "velocity_threshold_m_s": mu[1],
-            "pressure_threshold_pa": mu[2], "valve_gain_pressure": "zero"}
+    gains = {"nuio_design": "mixed", "position_threshold_m": mu[0], "velocity_threshold_m_s": mu[1],
+             "pressure_threshold_pa": mu[2], "valve_gain_pressure": "zero"}
+    if isolation_thresholds is not None:
+        rho = isolation_thresholds
+        gains.update({"isolation_threshold_position": rho[0], "isolation_threshold_velocity": rho[1],
+                      "isolation_threshold_pressure": rho[2]})
+    return gains
 
 
 #: Fault sets of the working-configuration runs.
