@@ -14,6 +14,9 @@ name                      what                                                  
 ``nuio-replay``           ch6 NUIO bank |f_hat_si|/mu_i recomputed offline       yes
 ``eso-replay``            ch6 ESO estimates |phi_hat| recomputed offline         no
 ``ndo-replay``            ch5 NDO-2 bias and RLS 1 - nu_hat recomputed offline   no
+``ndo-stored``            ch5 NDO-2 bias residual as logged in the loop (5.22)   no
+``loe-stored``            ch5 RLS loss 1 - nu_hat as logged in the loop          no
+``nuio-stored``           ch6 NUIO bank |f_hat_si|/mu_i and class, as logged     yes
 ``stored``                any stored in-loop residual (NDO, NUIO, ESO outputs)   no
 ========================  =====================================================  =========
 
@@ -23,6 +26,7 @@ left out of it for time (:data:`DEFAULT_REPORT`).
 
 from ehadata.diagnosers.base import Diagnoser, NotFittedError
 from ehadata.diagnosers.fdtde import FdtdeReplay, FdtdeStored
+from ehadata.diagnosers.inloop import LoeStored, NdoStored, NuioStored
 from ehadata.diagnosers.kalman import Ekf, Ukf
 from ehadata.diagnosers.learned import IsolationForestDetector, PcaT2Spe, RandomForestIsolator, grouped_folds
 from ehadata.diagnosers.observers import EsoReplay, NdoReplay, NuioReplay
@@ -32,7 +36,8 @@ from ehadata.errors import ConfigError
 
 DIAGNOSERS: dict[str, type[Diagnoser]] = {
     c.name: c for c in (FdtdeStored, FdtdeReplay, Ekf, Ukf, PcaT2Spe, IsolationForestDetector,
-                        RandomForestIsolator, NuioReplay, EsoReplay, NdoReplay, StoredResidual)
+                        RandomForestIsolator, NuioReplay, EsoReplay, NdoReplay, NdoStored, LoeStored, NuioStored,
+                        StoredResidual)
 }
 #: Diagnosers ``ehadata report`` tries by default: every registered one except ``stored``
 #: (it needs ``signal=``) and ``ukf``. The UKF runs the same model and NIS test as the EKF at
@@ -56,5 +61,5 @@ def make_diagnoser(name: str, **params) -> Diagnoser:
 
 
 __all__ = ["DIAGNOSERS", "Diagnoser", "Ekf", "EsoReplay", "NdoReplay", "NuioReplay", "FdtdeReplay", "FdtdeStored", "HEALTHY",
-           "IsolationForestDetector", "NotFittedError", "PcaT2Spe", "RandomForestIsolator", "Runs",
+           "IsolationForestDetector", "LoeStored", "NdoStored", "NotFittedError", "NuioStored", "PcaT2Spe", "RandomForestIsolator", "Runs",
            "StoredResidual", "Ukf", "DEFAULT_REPORT", "grouped_folds", "make_diagnoser"]

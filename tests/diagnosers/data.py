@@ -98,3 +98,93 @@ def healthy_variety(n: int, seed0: int, **kw):
     rng = np.random.default_rng(seed0)
     return [scenario(seed0 + i, damping=float(rng.uniform(-0.2, 0.2)), load=float(rng.uniform(0, 1000)), **kw)
             for i in range(n)]
+
+
+#: Chapter-5 in-loop diagnosers: 6 healthy runs, then a loss of effectiveness, a valve bias and
+#: a leakage, 2.5 s recorded at the controller rate (1e-4 s) in float64, so that a replay sees
+#: the very numbers the loop saw. The bias residual's reference window is [0.5, 1) s.
+CH5_CAMPAIGN = """
+[campaign]
+name = "test-ch5"
+root_seed = 51
+record_interval_s = "controller"
+dtype = "float64"
+groups = ["truth", "diagnoser", "internal"]
+runs_per_task = 9
+splits = { train = 1.0 }
+
+[base]
+duration_s = 2.5
+controller = "ch5-proposed"
+sensors = { velocity_noise_m_s = 5e-4, pressure_noise_pa = 1e3 }
+disturbance = { preset = "light", load_offset_n = 1000.0 }
+gains = { bias_reference_start_s = 0.5, bias_reference_end_s = 1.0 }
+
+[classes.healthy]
+runs = 6
+[classes.loe]
+runs = 1
+faults = [{ kind = "loe", nu_final = 0.4, onset_s = 1.6 }]
+[classes.valve_bias]
+runs = 1
+faults = [{ kind = "valve_bias", bias_v = 0.3, onset_s = 1.6 }]
+[classes.leakage]
+runs = 1
+faults = [{ kind = "leakage", ct0 = 2e-8, alpha_per_s = 1000.0, onset_s = 1.6 }]
+"""
+
+#: Chapter-6 in-loop diagnosers: ch6-proposed in the working configuration with the realistic
+#: sensors' thresholds of generators/ch6_sensor.toml; 6 healthy runs, then a 5 mm position
+#: bias, a 3 bar pressure bias and a 50 mm/s velocity bias (d_s = -5 /s), 2.5 s at 1e-4 s, float64.
+CH6_CAMPAIGN = """
+[campaign]
+name = "test-ch6"
+root_seed = 61
+record_interval_s = "controller"
+dtype = "float64"
+groups = ["truth", "diagnoser"]
+runs_per_task = 9
+splits = { train = 1.0 }
+
+[base]
+duration_s = 2.5
+controller = "ch6-proposed"
+sensors = "realistic"
+disturbance = "ch6"
+[base.gains]
+nuio_design = "mixed"
+valve_gain_pressure = "zero"
+position_threshold_m = 0.00012808227539103
+velocity_threshold_m_s = 0.020234690230542324
+pressure_threshold_pa = 106551.31135609112
+isolation_threshold_position = 1e-06
+isolation_threshold_velocity = 1.9002722519955237
+isolation_threshold_pressure = 0.01710797471282731
+
+[classes.healthy]
+runs = 6
+[classes.sensor_position]
+runs = 1
+faults = [{ kind = "sensor_position", onset_s = 1.5, d_s_per_s = -5.0, theta = { kind = "constant", offset = 25e-3 } }]
+[classes.sensor_pressure]
+runs = 1
+faults = [{ kind = "sensor_pressure", onset_s = 1.5, d_s_per_s = -5.0, theta = { kind = "constant", offset = 15e5 } }]
+[classes.sensor_velocity]
+runs = 1
+faults = [{ kind = "sensor_velocity", onset_s = 1.5, d_s_per_s = -5.0, theta = { kind = "constant", offset = 0.25 } }]
+"""
+
+
+def chapter_file(chapter: int) -> Path:
+    """The generated chapter-5 or chapter-6 dataset (created on first call, in a temporary directory)."""
+    key = f"ch{chapter}"
+    if key not in _CACHE:
+        from ehadata.campaign import campaign_from_text
+        from ehadata.dataset import generate
+
+        text = {5: CH5_CAMPAIGN, 6: CH6_CAMPAIGN}[chapter]
+        d = Path(tempfile.mkdtemp(prefix=f"ehadata-{key}-"))
+        out = d / f"{key}.h5"
+        generate(campaign_from_text(text, source="tests"), out, workers=1, stream=open("/dev/null", "w"))
+        _CACHE[key] = out
+    return _CACHE[key]

@@ -6,22 +6,42 @@ import pytest
 from ehadata.analysis import open_runs
 from ehadata.diagnosers import DIAGNOSERS, NotFittedError, StoredResidual, make_diagnoser
 from ehadata.errors import ConfigError, NotApplicableError
+from tests.diagnosers.data import chapter_file
 
 FAST = {"ekf": {"interval_s": 4e-3, "n_matching": 1, "max_fit_runs": 2},
         "ukf": {"interval_s": 4e-3, "n_matching": 1, "max_fit_runs": 2},
         "stored": {"signal": "tde_residual_m_s3"}}
 
 
+#: Diagnosers of in-loop signals that the chapter-4 file does not store, and the chapter of their data.
+CHAPTER = {"ndo-stored": 5, "loe-stored": 5, "nuio-stored": 6}
+
+
+def _contract_runs(path):
+    """6 healthy runs, then 3 faulty ones, of a file."""
+    ds, r = open_runs(path)
+    return ds, r.subset(np.r_[np.flatnonzero(r.healthy & r.ok)[:6], np.flatnonzero(~r.healthy & r.ok)[:3]])
+
+
 @pytest.fixture(scope="module")
 def runs(small_file):
-    ds, r = open_runs(small_file)
-    r = r.subset(np.r_[np.flatnonzero(r.healthy & r.ok)[:6], np.flatnonzero(~r.healthy & r.ok)[:3]])
+    ds, r = _contract_runs(small_file)
     yield r
     ds.close()
 
 
+@pytest.fixture(scope="module")
+def chapter_runs():
+    opened = {c: _contract_runs(chapter_file(c)) for c in (5, 6)}
+    yield {c: r for c, (_, r) in opened.items()}
+    for ds, _ in opened.values():
+        ds.close()
+
+
 @pytest.mark.parametrize("name", list(DIAGNOSERS))
-def test_contract(runs, name):
+def test_contract(request, runs, name):
+    if name in CHAPTER:
+        runs = request.getfixturevalue("chapter_runs")[CHAPTER[name]]
     d = make_diagnoser(name, **FAST.get(name, {}))
     assert d.get_params()["dwell_s"] == 0.02
     train = runs.subset(np.r_[0, 1, 2, 3, 6])
