@@ -5,9 +5,12 @@ Runs are batched in module-scoped fixtures (25 s at T_s = 1e-4 s, recorded every
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
+from ehadata.campaign import load_campaign
 from ehadata.controllers import CONTROLLERS
 from ehadata.controllers.ch6 import OFF_ESO, OFF_NUIO, N_P, Ch6Proposed
 from ehadata.errors import ConfigError
@@ -15,8 +18,8 @@ from ehadata.observers.eso import eso_replay
 from ehadata.observers.nuio import NO_FHAT, NuioBank, nuio_bank_replay
 from ehadata.observers.nuio_gains import default_gains
 from ehadata.params import PlantParameters
-from ehadata.reproduce.ch6 import (SENSORS, calibrate_thresholds, detection_times, estimate_errors, scenario,
-                                   thesis_fault, tracking_errors, working_gains)
+from ehadata.reproduce.ch6 import (SENSORS, calibrate_thresholds, calibrate_working_bank, detection_times,
+                                   estimate_errors, scenario, thesis_fault, tracking_errors, working_gains)
 from ehadata.scenario import scenario_from_dict
 from ehadata.simulation import simulate
 
@@ -207,3 +210,40 @@ def test_designed_observer_converges(stored_run):
     err = np.abs(out[k, NO_FHAT + 1] - res["truth_velocity_sensor_fault_m_s"][0][k])
     assert err.max() < 0.5e-3                  # 0.5 mm/s on a 66 mm/s fault
     assert default_gains("decoupled")["velocity"].decay_rate == 20.0
+
+
+ESTIMATES = ("nuio_fault_estimate_position_m", "nuio_fault_estimate_velocity_m_s", "nuio_fault_estimate_pressure_pa")
+RESIDUALS = ("nuio_residual_position", "nuio_residual_velocity", "nuio_residual_pressure")
+
+
+def test_working_bank_calibration_is_the_thesis_margin_over_its_runs():
+    """mu_i = 1.5 x max |f_hat_si| and rho_i = 1.5 x max r_i over the calibration runs, recomputed
+    here from the four runs (one seed per reference) with the calibrated gains: no alarm rises on
+    them, so their estimates are those of the alarm-free calibration runs [DEF-22], [DEF-23]."""
+    cal = calibrate_working_bank(runs_per_reference=1, seed=11)
+    mu, rho = cal["thresholds_si"], cal["isolation_thresholds"]
+    gains = working_gains(mu, rho)
+    fmax, rmax = np.zeros(3), np.zeros(3)
+    for ctrl in ("ch6-proposed", "ch6-dsnuio"):
+        res = simulate([scenario_from_dict({"duration_s": 25.0, "controller": ctrl, "reference": ref, "seed": 11,
+                                            "sensors": "realistic", "disturbance": "ch6", "gains": gains})
+                        for ref in ("ch6-case1", "ch6-case2")], record_interval_s=1e-3)
+        for r in range(2):
+            assert all(res[f"nuio_alarm_{s}"][r].max() == 0 for s in SENSORS)
+            fmax = np.maximum(fmax, [np.abs(res[e][r]).max() for e in ESTIMATES])
+            rmax = np.maximum(rmax, [res[e][r].max() for e in RESIDUALS])
+    np.testing.assert_allclose(mu, 1.5 * fmax, rtol=1e-12)
+    np.testing.assert_allclose(rho, np.maximum(1.5 * rmax, 1e-6), rtol=1e-12)
+    assert rho[0] == 1e-6                       # Design B's NUIO1 has no innovation
+    # the noise (0.5 mm/s on y2, dead-reckoned by NUIO1) sets mu above the noise-free 0.0074 mm
+    assert 2e-5 < mu[0] < 4e-3 and mu[1] < 30e-3 and mu[2] < 1.5e5
+
+
+def test_ch6_campaign_carries_the_calibrated_bank():
+    """generators/ch6_sensor.toml's thresholds are calibrate_working_bank()'s (64 runs)."""
+    gains = load_campaign(Path(__file__).parents[2] / "generators" / "ch6_sensor.toml").base["gains"]
+    cal = calibrate_working_bank()
+    np.testing.assert_allclose([gains["position_threshold_m"], gains["velocity_threshold_m_s"],
+                                gains["pressure_threshold_pa"]], cal["thresholds_si"], rtol=1e-6)
+    np.testing.assert_allclose([gains["isolation_threshold_position"], gains["isolation_threshold_velocity"],
+                                gains["isolation_threshold_pressure"]], cal["isolation_thresholds"], rtol=1e-6)
