@@ -14,18 +14,52 @@ from ehadata.errors import ConfigError
 
 from .conftest import N_RUNS, TINY, make_campaign
 
-GENERATORS = sorted((Path(__file__).parents[2] / "generators").glob("*.toml"))
+GENERATORS_DIR = Path(__file__).parents[2] / "generators"
+#: The shipped campaigns (suite.toml lists campaigns; it is not one).
+GENERATORS = sorted(p for p in GENERATORS_DIR.glob("*.toml") if p.name != "suite.toml")
 
 
 def test_shipped_campaigns_plan():
     names = {p.stem for p in GENERATORS}
-    assert {"leakage", "loe", "sensor_bias", "mixed", "quickstart"} <= names
+    assert {"leakage", "loe", "sensor_bias", "mixed", "quickstart", "ch5_actuator", "ch6_sensor"} <= names
     for path in GENERATORS:
         campaign = load_campaign(path)
         plans = plan_runs(campaign)
         assert len(plans) == campaign.n_runs
         assert {p.fault_class for p in plans} == {c.name for c in campaign.classes}
         assert "healthy" in {c.name for c in campaign.classes}, path.name
+
+
+def test_benchmark_suite_names_shipped_campaigns():
+    import tomllib
+
+    suite = tomllib.loads((GENERATORS_DIR / "suite.toml").read_text())
+    entries = suite["campaigns"]
+    assert [e["file"] for e in entries] == ["mixed.toml", "ch5_actuator.toml", "ch6_sensor.toml"]
+    controllers = []
+    for e in entries:
+        campaign = load_campaign(GENERATORS_DIR / e["file"])
+        assert isinstance(e["runs"], int) and e["runs"] >= 10 * len(campaign.classes), e["file"]
+        assert "diagnoser" in campaign.groups
+        controllers.append(campaign.base["controller"])
+    assert controllers == ["ch4-proposed", "ch5-proposed", "ch6-proposed"]
+
+
+def test_chapter_campaigns_onsets_after_the_reference_windows():
+    """ch5: every onset after the NDO bias residual's reference window [2, 4) s; ch6: sensor
+    faults of each class, simultaneous pairs with two faults."""
+    for plan in plan_runs(load_campaign(GENERATORS_DIR / "ch5_actuator.toml")):
+        assert all(f["onset_s"] >= 5.0 for f in plan.scenario["faults"])
+    plans = plan_runs(load_campaign(GENERATORS_DIR / "ch6_sensor.toml"))
+    pairs = {"sensor_position_velocity", "sensor_position_pressure", "sensor_velocity_pressure"}
+    assert pairs < {p.fault_class for p in plans}
+    for p in plans:
+        kinds = sorted(f["kind"] for f in p.scenario["faults"])
+        if p.fault_class in pairs:
+            assert kinds == sorted("sensor_" + s for s in p.fault_class.split("_")[1:])
+        else:
+            assert kinds == ([] if p.fault_class == "healthy" else [p.fault_class])
+    assert {p.scenario["reference"] for p in plans} == {"ch6-case1", "ch6-case2"}
 
 
 def test_mixed_has_every_fault_kind_and_simultaneous_faults():
