@@ -35,7 +35,6 @@ from typing import ClassVar
 
 import numpy as np
 
-from ehadata.controllers.ch6 import _Ch6Base
 from ehadata.diagnosers.base import Diagnoser
 from ehadata.diagnosers.observers import LOE_TRUTH, NUIO_CLASSES, SENSOR_TRUTH, UNISOLABLE
 from ehadata.diagnosers.runs import HEALTHY, Runs
@@ -155,8 +154,8 @@ class NuioStored(Diagnoser):
             return np.tile(np.array(mu, dtype=np.float64), (len(runs), 1))
         rows = []
         for i in range(len(runs)):
-            ctrl = runs.scenario(i).controller
-            rows.append(ctrl.bank().thresholds_si if isinstance(ctrl, _Ch6Base) else THESIS_THRESHOLDS_SI)
+            bank = getattr(runs.scenario(i).controller, "bank", None)     # the chapter-6 controllers
+            rows.append(bank().thresholds_si if callable(bank) else THESIS_THRESHOLDS_SI)
         return np.array(rows, dtype=np.float64).reshape(len(runs), 3)
 
     def fault_estimates(self, runs: Runs) -> np.ndarray:
