@@ -7,7 +7,7 @@ commands themselves use the registry.
 """
 
 #: The names of :data:`ehadata.diagnosers.DIAGNOSERS`, in its order.
-DIAGNOSER_NAMES = ("fdtde-stored", "fdtde-replay", "ekf", "ukf", "pca", "iforest", "random-forest", "nuio-replay",
-                   "eso-replay", "ndo-replay", "stored")
+DIAGNOSER_NAMES = ("fdtde-stored", "fdtde-replay", "ekf", "ukf", "pca", "iforest", "random-forest", "minirocket",
+                   "nuio-replay", "eso-replay", "ndo-replay", "ndo-stored", "loe-stored", "nuio-stored", "stored")
 #: :data:`ehadata.diagnosers.DEFAULT_REPORT`.
 DEFAULT_REPORT_NAMES = tuple(n for n in DIAGNOSER_NAMES if n not in ("stored", "ukf"))

@@ -81,19 +81,19 @@ SIGNALS = (
     SignalSpec(name="nuio_fault_estimate_pressure_pa", unit="Pa", group="diagnoser",
                description="NUIO3 pressure-sensor fault estimate f_hat_s3 (6.5)"),
     SignalSpec(name="nuio_residual_position", unit="1", group="diagnoser",
-               description="NUIO1 innovation ||W_y (y - S_1 xi_hat_1)||, W_y = diag(1/mu) [DEF-23]"),
+               description="NUIO1 innovation ||W_y (y - S_1 xi_hat_1)|| of (6.5), W_y = diag(1/mu) [DEF-23]"),
     SignalSpec(name="nuio_residual_velocity", unit="1", group="diagnoser",
-               description="NUIO2 innovation ||W_y (y - S_2 xi_hat_2)|| [DEF-23]"),
+               description="NUIO2 innovation ||W_y (y - S_2 xi_hat_2)|| of (6.5), W_y = diag(1/mu) [DEF-23]"),
     SignalSpec(name="nuio_residual_pressure", unit="1", group="diagnoser",
-               description="NUIO3 innovation ||W_y (y - S_3 xi_hat_3)|| [DEF-23]"),
+               description="NUIO3 innovation ||W_y (y - S_3 xi_hat_3)|| of (6.5), W_y = diag(1/mu) [DEF-23]"),
     SignalSpec(name="nuio_alarm_position", unit="1", group="diagnoser",
                description="|f_hat_s1| > mu_1 with dwell and hysteresis (6.15), [DEF-22]"),
     SignalSpec(name="nuio_alarm_velocity", unit="1", group="diagnoser",
-               description="|f_hat_s2| > mu_2 with dwell and hysteresis [DEF-22]"),
+               description="|f_hat_s2| > mu_2 with dwell and hysteresis (Remark 6.4), [DEF-22]"),
     SignalSpec(name="nuio_alarm_pressure", unit="1", group="diagnoser",
-               description="|f_hat_s3| > mu_3 with dwell and hysteresis [DEF-22]"),
+               description="|f_hat_s3| > mu_3 with dwell and hysteresis (Remark 6.4), [DEF-22]"),
     SignalSpec(name="nuio_isolated_class", unit="1", group="diagnoser",
-               description="0 none, 1 position, 2 velocity, 3 pressure, 4 multiple/unisolable [DEF-23]"),
+               description="isolated sensor of the NUIO bank (6.5): 0 none, 1 position, 2 velocity, 3 pressure, 4 multiple/unisolable [DEF-23]"),
     SignalSpec(name="nuio1_position_estimate_m", unit="m", group="internal",
                description="NUIO1 state estimate x_hat_1 (6.5)"),
     SignalSpec(name="nuio2_velocity_estimate_m_s", unit="m/s", group="internal",
@@ -247,7 +247,7 @@ class Ch6Controller(Controller):
         Load pressure at which w_b(x₃, u) is evaluated in (6.45) and in ESO 2 (6.17): the
         measured y₃ (literal), NUIO3's x̂₃ while the pressure alarm is on, or 0 (nominal
         w_b = p_a √P_s). A 5 bar pressure-sensor bias drives the literal DSC+ESO loop into a
-        limit cycle; "zero" does not (``ehadata/reproduce/ch6.md``).
+        limit cycle; "zero" does not (docs/reproduction.md, chapter 6).
     """
 
     lambda1_per_s: float = 50.0
