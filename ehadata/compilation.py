@@ -91,13 +91,24 @@ LISTENER = _Interleave()
 event.register("numba:compile", LISTENER)
 
 
+def notice_line(what: str, about_s: float | None = None) -> str:
+    """The compile notice: ``ehadata: compiling WHAT for this machine (once, about N s on 2
+    cores; later runs load it from the cache) ...``."""
+    about = f"about {about_s:.0f} s on 2 cores; " if about_s else ""
+    return f"ehadata: compiling {what} for this machine (once, {about}later runs load it from the cache) ..."
+
+
 class _Notice(event.Listener):
-    """Prints ``line`` before the first compilation of an ehadata function, once."""
+    """Prints :attr:`line` before the first compilation of an ehadata function, once."""
 
     def __init__(self, line: str, stream):
         self.line = line
         self.stream = stream
         self.printed = False
+
+    def announce(self, what: str, about_s: float | None = None) -> None:
+        """Name ``what`` in the line, if it has not been printed yet."""
+        self.line = notice_line(what, about_s)
 
     def on_start(self, ev):
         if not self.printed and _is_ours(ev):
@@ -112,9 +123,9 @@ class _Notice(event.Listener):
 def compile_notice(what: str, about_s: float | None = None, *, stream=None):
     """Announce, on stderr, a compilation that happens inside the block; stay silent otherwise.
 
-    The line, printed when numba starts compiling the first ehadata function in the block (a
-    miss in numba's disk cache), reads ``ehadata: compiling WHAT once (about N s on 2 cores);
-    later runs start at once``.
+    The line (:func:`notice_line`) is printed when numba starts compiling the first ehadata
+    function in the block (a miss in numba's disk cache); the block may rename what it
+    compiles until then (``notice.announce``).
 
     Parameters
     ----------
@@ -125,8 +136,7 @@ def compile_notice(what: str, about_s: float | None = None, *, stream=None):
     stream : file, optional
         Where the line goes (default ``sys.stderr``).
     """
-    about = f" (about {about_s:.0f} s on 2 cores)" if about_s else ""
-    notice = _Notice(f"ehadata: compiling {what} once{about}; later runs start at once", stream)
+    notice = _Notice(notice_line(what, about_s), stream)
     with event.install_listener("numba:compile", notice):
         yield notice
 

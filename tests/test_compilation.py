@@ -7,6 +7,7 @@ subprocesses get a fresh, empty numba cache folder (``NUMBA_CACHE_DIR``).
 
 from __future__ import annotations
 
+import io
 import os
 import re
 import subprocess
@@ -59,7 +60,7 @@ def test_every_compiling_module_installs_the_listener_first():
     assert missing == []
 
 
-NOTICE = "ehadata: compiling the chapter-4 simulator once"
+NOTICE = "ehadata: compiling the chapter-4 simulator for this machine"
 
 HELP = """
 import sys
@@ -72,7 +73,8 @@ for argv in [["--help"]] + [[name.replace("_", "-"), "--help"] for name in COMMA
         assert exc.code == 0, (argv, exc.code)
     else:
         raise AssertionError(argv)
-print(" ".join(sorted(m for m in sys.modules if m.startswith("ehadata"))), file=sys.stderr)
+print(" ".join(sorted(m for m in sys.modules if m.split(".")[0] in ("ehadata", "numba", "sklearn", "scipy"))),
+      file=sys.stderr)
 """
 
 
@@ -91,6 +93,7 @@ def _fresh_env(cache: Path) -> dict:
 
 
 def test_help_imports_no_compiled_module_and_compiles_nothing(tmp_path):
+    """``ehadata --help`` and every ``ehadata COMMAND --help``, in one fresh process."""
     cache = tmp_path / "numba"
     out = subprocess.run([sys.executable, "-c", HELP], env=_fresh_env(cache), capture_output=True, text=True,
                          check=True)
@@ -99,6 +102,7 @@ def test_help_imports_no_compiled_module_and_compiles_nothing(tmp_path):
     compiling = _compiling_modules()
     assert "ehadata.simulation.batch" in compiling and "ehadata.controllers.ch4" in compiling
     assert imported & compiling == set()
+    assert {m.split(".")[0] for m in imported} == {"ehadata"}    # no numba, scikit-learn or scipy
     assert not cache.exists() or not any(cache.rglob("*.nbi"))
 
 
@@ -107,6 +111,21 @@ def test_help_lists_the_registered_diagnosers():
 
     assert DIAGNOSER_NAMES == tuple(DIAGNOSERS)
     assert DEFAULT_REPORT_NAMES == DEFAULT_REPORT
+
+
+def test_the_notice_is_one_line_naming_what_compiles_and_only_on_a_compilation():
+    stream = io.StringIO()
+    with compilation.compile_notice("the chapter-4 simulator", 45.0, stream=stream) as notice:
+        notice.announce("the ch4-pid controller", 10.0)    # nothing compiled yet: renamed
+        compiled_in("ehadata._notice_probe")
+        compiled_in("ehadata._notice_probe_2")
+    assert stream.getvalue().splitlines() == [
+        "ehadata: compiling the ch4-pid controller for this machine (once, about 10 s on 2 cores; later runs "
+        "load it from the cache) ..."]
+    quiet = io.StringIO()
+    with compilation.compile_notice("the chapter-4 simulator", stream=quiet):
+        compiled_in("user_module")                           # not an ehadata function
+    assert quiet.getvalue() == ""
 
 
 CAMPAIGN = """

@@ -12,9 +12,10 @@ its runs need, and nothing else (:func:`loop_kernels`):
 
 So a chapter-4 run compiles the chapter-4 law it runs and the loop, never the chapter-5 or
 chapter-6 kernels. Before numba starts compiling, one line on stderr says what and for how
-long (:func:`ehadata.compilation.compile_notice`); a process that finds another one compiling waits
+long (:func:`ehadata.compilation.compile_notice`): the family's simulator when the loop is
+compiled, the controller when only its kernel is; a process that finds another one compiling waits
 for it and then loads from the cache (:func:`ehadata.compilation.compile_lock`). numba's cache
-folder is keyed by the package's sources (:func:`ehadata.numba_cache_dir`), so the next run,
+folder is keyed by the sources compiled code depends on (:func:`ehadata.numba_cache_dir`), so the next run,
 in any process, starts at once. ``docs/performance.md`` lists the measured times.
 """
 
@@ -27,9 +28,11 @@ from ehadata.controllers.base import (KERNEL_SIGNATURE, LANE_KERNEL_SIGNATURE, c
 #: What the notice calls each family's compiled code.
 FAMILY_NAMES = {"ch4": "the chapter-4 simulator", "ch5": "the chapter-5 simulator",
                 "ch6": "the chapter-6 simulator", "open-loop": "the open-loop simulator"}
-#: The cold-cache compile time of a family (its kernel and the loop) [s of wall time on a quiet
-#: 2-core machine], for the notice (docs/performance.md).
-COMPILE_SECONDS = {"ch4": 60.0, "ch5": 60.0, "ch6": 60.0, "open-loop": 60.0}
+#: The cold-cache compile time of the simulator loop and a family's first kernel [s of wall
+#: time on a quiet 2-core machine], for the notice (docs/performance.md, "Cold start").
+COMPILE_SECONDS = {"ch4": 45.0, "ch5": 50.0, "ch6": 60.0, "open-loop": 40.0}
+#: The cold-cache compile time of one more kernel once the loop is there [s], for the notice.
+KERNEL_SECONDS = {"ch4": 10.0, "ch5": 10.0, "ch6": 20.0, "open-loop": 5.0}
 
 _ready: dict[tuple[type, bool], tuple] = {}
 
@@ -37,6 +40,9 @@ _ready: dict[tuple[type, bool], tuple] = {}
 def loop_kernels(controller_type: type, *, use_lanes: bool):
     """The scalar and lane kernels to pass to :func:`~ehadata.simulation.batch.simulate_batch`
     for runs of ``controller_type``, compiled, and the loop compiled (module docstring).
+
+    The loop is compiled (or loaded) first: when that compiles, the notice names the family's
+    simulator; when it only loads, a compilation of the kernel alone names the controller.
 
     Parameters
     ----------
@@ -54,12 +60,15 @@ def loop_kernels(controller_type: type, *, use_lanes: bool):
         from ehadata.simulation.batch import SIMULATE_BATCH_SIGNATURE, simulation_loop
 
         family = controller_type.family
-        what = FAMILY_NAMES.get(family, f"the simulator for {controller_type.name or controller_type.__name__}")
-        with compile_lock(what), compile_notice(what, COMPILE_SECONDS.get(family)):
+        label = controller_type.name or controller_type.__name__
+        what = FAMILY_NAMES.get(family, f"the simulator for {label}")
+        with compile_lock(what), compile_notice(what, COMPILE_SECONDS.get(family)) as notice:
+            compiled(simulation_loop, SIMULATE_BATCH_SIGNATURE, only=True)
+            if not notice.printed:
+                notice.announce(f"the {label} controller", KERNEL_SECONDS.get(family))
             if use_lanes:
                 kernels = (compiled(no_kernel, KERNEL_SIGNATURE), compiled_lane_kernel(controller_type))
             else:
                 kernels = (compiled_kernel(controller_type), compiled(no_lane_kernel, LANE_KERNEL_SIGNATURE))
-            compiled(simulation_loop, SIMULATE_BATCH_SIGNATURE, only=True)
         _ready[key] = kernels
     return _ready[key]
