@@ -28,11 +28,12 @@ from ehadata.controllers.base import (KERNEL_SIGNATURE, LANE_KERNEL_SIGNATURE, c
 #: What the notice calls each family's compiled code.
 FAMILY_NAMES = {"ch4": "the chapter-4 simulator", "ch5": "the chapter-5 simulator",
                 "ch6": "the chapter-6 simulator", "open-loop": "the open-loop simulator"}
-#: The cold-cache compile time of the simulator loop and a family's first kernel [s of wall
-#: time on a quiet 2-core machine], for the notice (docs/performance.md, "Cold start").
-COMPILE_SECONDS = {"ch4": 45.0, "ch5": 50.0, "ch6": 60.0, "open-loop": 40.0}
+#: The cold-cache compile time of the simulator loop and a family's first kernel [s of CPU time,
+#: which is the wall time on a quiet machine: numba compiles on one core], for the notice
+#: (docs/performance.md, "Cold start").
+COMPILE_SECONDS = {"ch4": 55.0, "ch5": 50.0, "ch6": 130.0, "open-loop": 50.0}
 #: The cold-cache compile time of one more kernel once the loop is there [s], for the notice.
-KERNEL_SECONDS = {"ch4": 10.0, "ch5": 10.0, "ch6": 20.0, "open-loop": 5.0}
+KERNEL_SECONDS = {"ch4": 5.0, "ch5": 3.0, "ch6": 85.0, "open-loop": 1.0}
 
 _ready: dict[tuple[type, bool], tuple] = {}
 
