@@ -8,7 +8,7 @@ from scipy.integrate import solve_ivp
 
 from ehadata.faults import fault_table
 from ehadata.plant import plant_derivatives
-from ehadata.simulation.steps import events
+from ehadata.simulation.steps import events as event_times
 
 #: Absolute tolerances on position [m], velocity [m/s], pressure [Pa].
 ATOL = [1e-13, 1e-11, 1e-4]
@@ -19,7 +19,7 @@ def radau_open_loop(scenario, u_samples, *, rtol=1e-10):
     pp = scenario.true_plant.vector()
     dp = scenario.disturbance.vector()
     ft = fault_table(scenario.faults, max(1, len(scenario.faults)))
-    events = events(scenario)
+    events = event_times(scenario)
     ts = scenario.sample_time_s
     x = scenario.initial_state()
     out = np.empty((len(u_samples), 3))
@@ -57,7 +57,7 @@ def radau_closed_loop(scenario, *, rtol=1e-10):
     pp = scenario.true_plant.vector()
     dp = scenario.disturbance.vector()
     ft = fault_table(scenario.faults, max(1, len(scenario.faults)))
-    events = events(scenario)
+    events = event_times(scenario)
     x = scenario.initial_state()
     n = scenario.n_samples
     out = np.empty((n, 3))

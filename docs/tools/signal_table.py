@@ -35,9 +35,9 @@ def _where(names: list[str], families: dict[str, list[str]]) -> str:
 def signal_rows() -> list[tuple[str, str, str, str, str]]:
     """(name, unit, group, where, meaning) of every signal, in recording order."""
     from ehadata.controllers import CONTROLLERS
-    from ehadata.simulation import BASE_SPECS, _truth_specs
+    from ehadata.simulation import BASE_SPECS, TRUTH_SPECS
 
-    rows = {spec.name: (spec, ["every run"]) for spec in BASE_SPECS + _truth_specs()}
+    rows = {spec.name: (spec, ["every run"]) for spec in BASE_SPECS + TRUTH_SPECS}
     families: dict[str, list[str]] = {}
     for name, cls in CONTROLLERS.items():
         families.setdefault(name.split("-")[0], []).append(name)
