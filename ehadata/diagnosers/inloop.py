@@ -36,7 +36,7 @@ from typing import ClassVar
 import numpy as np
 
 from ehadata.diagnosers.base import Diagnoser
-from ehadata.diagnosers.observers import LOE_TRUTH, MULTIPLE, NUIO_CLASSES, SENSOR_TRUTH
+from ehadata.diagnosers.observers import LOE_TRUTH, MULTIPLE, NUIO_CLASSES, SENSOR_TRUTH, NuioReplay
 from ehadata.diagnosers.runs import HEALTHY, Runs
 from ehadata.errors import bad_value
 from ehadata.observers.nuio import ISOLATED_UNISOLABLE, THESIS_THRESHOLDS_SI
@@ -171,12 +171,16 @@ class NuioStored(Diagnoser):
         f = self.fault_estimates(runs)
         return {name: f[:, :, c] for c, name in enumerate(SENSOR_TRUTH)}
 
+    #: The bank's vocabulary and true classes, as for the replayed bank.
+    isolation_vocabulary = NuioReplay.isolation_vocabulary
+    true_class = NuioReplay.true_class
+
     def predict_class(self, runs: Runs) -> np.ndarray:
         """``"healthy"`` until the alarm; then the bank's logged isolated sensor [DEF-23].
 
         Code 4 of the bank (several alarmed NUIOs consistent, or none) gives
-        ``"multiple"`` (the vocabulary of ``nuio-replay``); while the bank itself has isolated
-        nothing (code 0: no in-loop alarm), the channel with the largest score is taken.
+        ``"multiple"``; while the bank itself has isolated nothing (code 0: no in-loop
+        alarm), the channel with the largest score is taken.
         """
         self._check_fitted("threshold_")
         ch = self.score_channels(runs)
