@@ -10,7 +10,7 @@ from ehadata.commands.diagnoser_args import add_param_option
 
 def add_parser(subparsers) -> None:
     """Register ``evaluate``."""
-    from ehadata.diagnosers import DIAGNOSERS
+    from ehadata.commands.diagnoser_names import DIAGNOSER_NAMES
 
     p = subparsers.add_parser(
         "evaluate", help="evaluate one diagnoser on a dataset (held-out detection, false alarms, isolation)",
@@ -22,7 +22,7 @@ def add_parser(subparsers) -> None:
                     "at 0.01 per run, or at 1/(n+1) when the n calibration runs cannot certify 0.01; the "
                     "rule applied is printed and written to the JSON. Progress goes to stderr.")
     p.add_argument("file", metavar="FILE", help="dataset file (.h5)")
-    p.add_argument("--diagnoser", required=True, metavar="NAME", help=f"one of {', '.join(DIAGNOSERS)}")
+    p.add_argument("--diagnoser", required=True, metavar="NAME", help=f"one of {', '.join(DIAGNOSER_NAMES)}")
     add_param_option(p)
     g = p.add_mutually_exclusive_group()
     g.add_argument("--threshold", type=float, metavar="X", help="fixed alarm threshold")

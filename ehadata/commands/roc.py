@@ -9,7 +9,7 @@ from ehadata.commands.diagnoser_args import add_param_option
 
 def add_parser(subparsers) -> None:
     """Register ``roc``."""
-    from ehadata.diagnosers import DIAGNOSERS
+    from ehadata.commands.diagnoser_names import DIAGNOSER_NAMES
 
     p = subparsers.add_parser("roc", help="ROC curves and AUCs of several diagnosers on held-out runs",
                               description="Fit each diagnoser on the training split and compute per-run and "
@@ -17,7 +17,7 @@ def add_parser(subparsers) -> None:
                                           "the dwell-applied score the alarm logic compares with the "
                                           "threshold). Progress goes to stderr.")
     p.add_argument("file", metavar="FILE", help="dataset file (.h5)")
-    p.add_argument("--diagnosers", required=True, metavar="A,B,...", help=f"comma-separated, from {', '.join(DIAGNOSERS)}")
+    p.add_argument("--diagnosers", required=True, metavar="A,B,...", help=f"comma-separated, from {', '.join(DIAGNOSER_NAMES)}")
     add_param_option(p)
     p.add_argument("--plot", metavar="PNG", help="write the per-run ROC plot")
     p.add_argument("--csv", metavar="FILE", help="write the curves as CSV")

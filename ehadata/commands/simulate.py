@@ -22,8 +22,6 @@ import numpy as np
 
 from ehadata import budget
 from ehadata.errors import ConfigError, ResourceError, bad_value
-from ehadata.scenario import load_scenario
-from ehadata.simulation import simulate
 
 
 def add_parser(subparsers: argparse._SubParsersAction) -> None:
@@ -48,6 +46,9 @@ def _check_csv(csv: Path) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Simulate, summarise, optionally write the CSV; exit status 0, or 1 if the run diverged."""
+    from ehadata.scenario import load_scenario      # here, not at import: --help compiles nothing
+    from ehadata.simulation import simulate
+
     if args.csv is not None:
         _check_csv(args.csv)
     sc = load_scenario(args.scenario)

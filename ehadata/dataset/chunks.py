@@ -25,7 +25,7 @@ import numba as nb
 import numpy as np
 from isal import isal_zlib
 
-from ehadata import _jit  # noqa: F401  (interleaves the loops compiled below; see ehadata._jit)
+from ehadata import compilation  # noqa: F401  (interleaves the loops compiled below; see ehadata.compilation)
 
 #: ISA-L's compression level (0-3; 1 is its fastest level with Huffman tables fitted to the data)
 ISAL_LEVEL = 1
