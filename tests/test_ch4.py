@@ -54,19 +54,21 @@ def test_ideal_derivative_mode_tracks_at_least_as_well():
     assert rms[1] < 1.5 * rms[0] and rms[1] < 5e-5
 
 
+#: The closed-loop Radau window: the loop's start from rest, then the leakage from 0.3 s, which
+#: at alpha = 10 /s reaches 95 % of C_t0 by the end of the window (0.6 s).
+RADAU_LEAKAGE = {"kind": "leakage", "ct0": 2.5e-8, "alpha_per_s": 10.0, "onset_s": 0.3}
+RADAU_DURATION_S = 0.6
+
+
 def test_closed_loop_proposed_against_radau():
-    """The ch4 proposed loop, 2 s with the leakage fault from 1 s, against Radau (rtol 1e-10).
+    """The ch4 proposed loop, 0.6 s with the leakage fault from 0.3 s, against Radau (rtol 1e-10).
 
     Two errors are stated. The closed-loop state error is dominated by the discontinuous SOED
     amplifying integrator round-off into command differences (~1e-3 V); the plant's own
     error along the reference loop's command sequence is what the fixed-step RK4 costs.
-    Measured (0.4.0): closed loop 2.8 um / 0.64 kPa; plant along the same commands 0.073 um /
-    0.63 kPa (0.3.0: 5.2 um / 4.0 kPa and 0.12 um / 0.64 kPa; the closed-loop figure moves with the
-    last bits, which the ideal-sensor loop amplifies).
     """
-    sc = scenario_from_dict({"duration_s": 2.0, "controller": "ch4-proposed", "disturbance": "light",
-                             "reference": "ch4",
-                             "faults": [{"kind": "leakage", "ct0": 2.5e-8, "alpha_per_s": 10.0, "onset_s": 1.0}]})
+    sc = scenario_from_dict({"duration_s": RADAU_DURATION_S, "controller": "ch4-proposed", "disturbance": "light",
+                             "reference": "ch4", "faults": [RADAU_LEAKAGE]})
     ref, u_ref = radau_closed_loop(sc)
     res = simulate(sc)
     x = np.stack([res["position_m"][0], res["velocity_m_s"][0], res["load_pressure_pa"][0]], axis=1)
@@ -75,16 +77,18 @@ def test_closed_loop_proposed_against_radau():
     assert cl[0] <= 20e-6 and cl[2] <= 10e3
     # the plant alone, fed the reference loop's commands
     replay = scenario_from_dict({
-        "duration_s": 2.0, "controller": "open-loop", "disturbance": "light",
+        "duration_s": RADAU_DURATION_S, "controller": "open-loop", "disturbance": "light",
         "valve_voltage": {"kind": "sampled", "time_s": list(res.time_s), "voltage_v": list(u_ref)},
         "initial_state": dict(zip(("position_m", "velocity_m_s", "load_pressure_pa"), map(float, ref[0]))),
-        "faults": [{"kind": "leakage", "ct0": 2.5e-8, "alpha_per_s": 10.0, "onset_s": 1.0}]})
+        "faults": [RADAU_LEAKAGE]})
     rp = simulate(replay)
     xr = np.stack([rp["position_m"][0], rp["velocity_m_s"][0], rp["load_pressure_pa"][0]], axis=1)
     pe = np.abs(xr - ref).max(axis=0)
     print(f"plant along the reference commands: {pe[0] * 1e6:.3f} um, {pe[2] / 1e3:.3f} kPa")
     assert pe[0] <= 1e-6 and pe[2] <= 1e3
-    assert np.ptp(ref[:, 0]) > 1e-3  # not vacuous
+    assert np.ptp(ref[:, 0]) > 1e-3  # not vacuous: the rod moves, and the leakage shows in the pressure
+    healthy = simulate(scenario_from_dict({**replay.to_dict(), "faults": []}))
+    assert np.max(np.abs(healthy["load_pressure_pa"][0] - ref[:, 2])) > 100 * 1e3
 
 
 def test_cli_reproduce_ch4_json_and_plots(tmp_path, capsys):

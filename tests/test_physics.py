@@ -10,13 +10,17 @@ from ehadata.simulation import simulate
 from tests.reference_integrator import radau_open_loop
 
 EXAMPLE = Path(__file__).resolve().parents[1] / "generators" / "examples" / "open_loop_leakage.toml"
+#: The window compared: the leakage of the example starts at 0.2 s and, at alpha = 10 /s, reaches
+#: 95 % of C_t0 by 0.5 s; the healthy plant is smooth, and half a period of the 2 Hz valve sine
+#: already takes the rod through its whole stroke.
+DURATION_S = {True: 0.5, False: 0.25}
 
 
 @pytest.mark.parametrize("with_fault", [True, False], ids=["leakage", "healthy"])
 def test_open_loop_matches_radau(with_fault):
     sc = load_scenario(EXAMPLE)
-    if not with_fault:  # the healthy half is smooth: a shorter run shows it
-        sc = scenario_from_dict({**sc.to_dict(), "faults": [], "duration_s": 0.5})
+    sc = scenario_from_dict({**sc.to_dict(), "duration_s": DURATION_S[with_fault],
+                             **({} if with_fault else {"faults": []})})
     res = simulate(sc)
     x = np.stack([res["position_m"][0], res["velocity_m_s"][0], res["load_pressure_pa"][0]], axis=1)
     ref = radau_open_loop(sc, res["valve_voltage_v"][0])
@@ -25,5 +29,8 @@ def test_open_loop_matches_radau(with_fault):
     print(f"fault={with_fault}: max position error {pos_err*1e6:.4f} um, max pressure error {p_err/1e3:.4f} kPa")
     assert pos_err <= 1e-6
     assert p_err <= 1e3
-    # the comparison is not vacuous: the run moves and builds pressure
+    # the comparison is not vacuous: the run moves and builds pressure, and the leakage shows
     assert np.ptp(ref[:, 0]) > 1e-3 and np.max(np.abs(ref[:, 2])) > 5e4
+    if with_fault:
+        healthy = simulate(scenario_from_dict({**sc.to_dict(), "faults": []}))
+        assert np.max(np.abs(healthy["load_pressure_pa"][0] - ref[:, 2])) > 5e3   # 6.8 kPa: 5x the tolerance

@@ -10,7 +10,8 @@ from tests.diagnosers.data import chapter_file
 
 FAST = {"ekf": {"interval_s": 4e-3, "n_matching": 1, "max_fit_runs": 2},
         "ukf": {"interval_s": 4e-3, "n_matching": 1, "max_fit_runs": 2},
-        "stored": {"signal": "tde_residual_m_s3"}}
+        "stored": {"signal": "tde_residual_m_s3"},
+        "minirocket": {"window_s": 0.1, "decimation": 2, "n_features": 168, "max_train_windows": 600}}
 
 
 #: Diagnosers of in-loop signals that the chapter-4 file does not store, and the chapter of their data.
