@@ -88,7 +88,7 @@ def test_closed_loop_proposed_against_radau():
     assert pe[0] <= 1e-6 and pe[2] <= 1e3
     assert np.ptp(ref[:, 0]) > 1e-3  # not vacuous: the rod moves, and the leakage shows in the pressure
     healthy = simulate(scenario_from_dict({**replay.to_dict(), "faults": []}))
-    assert np.max(np.abs(healthy["load_pressure_pa"][0] - ref[:, 2])) > 100 * 1e3
+    assert np.max(np.abs(healthy["load_pressure_pa"][0] - ref[:, 2])) > 100 * 1e3   # 100x the tolerance
 
 
 def test_cli_reproduce_ch4_json_and_plots(tmp_path, capsys):

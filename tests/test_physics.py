@@ -11,8 +11,8 @@ from tests.reference_integrator import radau_open_loop
 
 EXAMPLE = Path(__file__).resolve().parents[1] / "generators" / "examples" / "open_loop_leakage.toml"
 #: The window compared: the leakage of the example starts at 0.2 s and, at alpha = 10 /s, reaches
-#: 95 % of C_t0 by 0.5 s; the healthy plant is smooth, and half a period of the 2 Hz valve sine
-#: already takes the rod through its whole stroke.
+#: 95 % of C_t0 by 0.5 s; the healthy plant is smooth, and in half a period of the 2 Hz valve sine
+#: (0.25 s) the rod already travels its full swing.
 DURATION_S = {True: 0.5, False: 0.25}
 
 

@@ -177,10 +177,9 @@ def test_valve_gain_pressure_option_removes_pressure_bias_limit_cycle():
 
 @pytest.fixture(scope="module")
 def stored_run():
-    """Every sample of a 3 s disturbance-free run with the §6.5.2 velocity-sensor fault from 1 s
-    (two sawtooth periods before the thesis's 5 s onset: the same fault relative to its onset)."""
-    sc = scenario_from_dict({"duration_s": 3.0, "controller": "ch6-proposed", "reference": "ch6-case1",
-                             "faults": [thesis_fault("velocity", onset_s=1.0)]})
+    """Every sample of a 7 s disturbance-free run with a velocity-sensor fault."""
+    sc = scenario_from_dict({"duration_s": 7.0, "controller": "ch6-proposed", "reference": "ch6-case1",
+                             "faults": [thesis_fault("velocity")]})
     res = simulate([sc])
     y = np.stack([res["measured_position_m"][0], res["measured_velocity_m_s"][0],
                   res["measured_load_pressure_pa"][0]], axis=1)
@@ -207,7 +206,7 @@ def test_designed_observer_converges(stored_run):
     g = design_nuio("velocity", 20.0)
     bank = NuioBank(design="printed", gains={"velocity": g})
     out = nuio_bank_replay(bank.parameters(PlantParameters(), sc.sample_time_s), y, u)
-    k = res.time_s >= 2.0                      # from 1 s after the onset, as from 6 s with the 5 s onset
+    k = res.time_s >= 6.0
     err = np.abs(out[k, NO_FHAT + 1] - res["truth_velocity_sensor_fault_m_s"][0][k])
     assert err.max() < 0.5e-3                  # 0.5 mm/s on a 66 mm/s fault
     assert default_gains("decoupled")["velocity"].decay_rate == 20.0
