@@ -54,14 +54,15 @@ def test_ideal_derivative_mode_tracks_at_least_as_well():
     assert rms[1] < 1.5 * rms[0] and rms[1] < 5e-5
 
 
-#: The closed-loop Radau window: the loop's start from rest, then the leakage from 0.3 s, which
-#: at alpha = 10 /s reaches 95 % of C_t0 by the end of the window (0.6 s).
-RADAU_LEAKAGE = {"kind": "leakage", "ct0": 2.5e-8, "alpha_per_s": 10.0, "onset_s": 0.3}
-RADAU_DURATION_S = 0.6
+#: The closed-loop Radau window: the loop's start from rest, the leakage from 0.8 s (98 % of C_t0
+#: by 1.2 s at alpha = 10 /s), then the load pressure's zero crossing near 1.2 s with the leakage
+#: developed, where the fixed-step plant's error along the loop's commands is largest.
+RADAU_LEAKAGE = {"kind": "leakage", "ct0": 2.5e-8, "alpha_per_s": 10.0, "onset_s": 0.8}
+RADAU_DURATION_S = 1.3
 
 
 def test_closed_loop_proposed_against_radau():
-    """The ch4 proposed loop, 0.6 s with the leakage fault from 0.3 s, against Radau (rtol 1e-10).
+    """The ch4 proposed loop, 1.3 s with the leakage fault from 0.8 s, against Radau (rtol 1e-10).
 
     Two errors are stated. The closed-loop state error is dominated by the discontinuous SOED
     amplifying integrator round-off into command differences (~1e-3 V); the plant's own
