@@ -11,7 +11,7 @@ import pytest
 from ehadata.analysis import open_runs
 from ehadata.diagnosers import (DIAGNOSERS, LoeStored, NdoReplay, NdoStored, NuioReplay, NuioStored,
                                 make_diagnoser)
-from ehadata.diagnosers.observers import NUIO_CLASSES, UNISOLABLE
+from ehadata.diagnosers.observers import MULTIPLE, NUIO_CLASSES
 from ehadata.errors import NotApplicableError
 from ehadata.metrics import ThesisMargin
 from ehadata.observers.nuio import NO_ISO
@@ -118,7 +118,7 @@ def test_nuio_stored_detects_and_isolates_the_position_bias(ch6):
     cls = d.predict_class(ch6)
     assert set(cls[:6].ravel()) == {"healthy"}
     assert cls[POSITION, -1] == "sensor_position" and cls[PRESSURE, -1] == "sensor_pressure"
-    assert set(np.unique(cls)) <= {"healthy", *NUIO_CLASSES, UNISOLABLE}
+    assert set(np.unique(cls)) <= {"healthy", *NUIO_CLASSES, MULTIPLE}
     est = d.estimate_size(ch6)["truth_position_sensor_fault_m"]
     truth = ch6.signal("truth_position_sensor_fault_m")
     assert abs(est[POSITION, -1] - truth[POSITION, -1]) < 0.05 * truth[POSITION, -1]
