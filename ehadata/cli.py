@@ -41,6 +41,18 @@ COMMAND_MODULES = (
 )
 
 
+DESCRIPTION = """\
+Simulate a valve-controlled electro-hydraulic actuator with the fault-tolerant controllers
+of chapters 4-6 of the thesis, write labelled fault-diagnosis datasets (HDF5) and evaluate
+fault diagnosers on them offline."""
+
+EPILOG = """\
+Every command has its own help with an example: ehadata COMMAND --help.
+examples:
+  ehadata generate generators/quickstart.toml -o datasets/quickstart.h5
+  ehadata report datasets/quickstart.h5 -o datasets/quickstart_report.html"""
+
+
 class _Parser(argparse.ArgumentParser):
     """An argument parser whose usage errors are one line and exit with status 2."""
 
@@ -51,7 +63,8 @@ class _Parser(argparse.ArgumentParser):
 
 def _root_parser() -> argparse.ArgumentParser:
     """The top-level parser and its own options, without any sub-command."""
-    parser = _Parser(prog="ehadata", description=__doc__.splitlines()[0])
+    parser = _Parser(prog="ehadata", description=DESCRIPTION, epilog=EPILOG,
+                     formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--version", action="version", version=f"ehadata {__version__}",
                         help="print the package version and exit")
     return parser

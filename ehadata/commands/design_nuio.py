@@ -13,6 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ehadata.commands import help_layout
 from ehadata.observers.nuio_design import NuioVerification, design_nuio, verify_gains
 from ehadata.observers.nuio_gains import NuioGains, scaled_model
 
@@ -21,7 +22,10 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     """Register the ``design-nuio`` sub-command."""
     parser = subparsers.add_parser(
         "design-nuio", help="design NUIO gains H, K, R by LMI (needs ehadata[lmi])",
-        description=__doc__.splitlines()[0])
+        description="Design one NUIO's gains H, K, R by the convex LMI of docs/model.md §5.4.6 and verify "
+                    "them: prints H, K, R (scaled units: mm, mm/s, bar), the error eigenvalues and the solver "
+                    "status.",
+        **help_layout("ehadata design-nuio --sensor velocity --decay-rate 20 --json nuio_velocity.json"))
     parser.add_argument("--sensor", required=True, metavar="{position,velocity,pressure}",
                         help="sensor whose fault the NUIO estimates")
     parser.add_argument("--decay-rate", required=True, type=float, metavar="A",

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import math
 
+from ehadata.commands import help_layout
 from ehadata.commands.diagnoser_args import add_param_option
 
 
@@ -20,7 +21,9 @@ def add_parser(subparsers) -> None:
                     "none). Reports the three fractions of faulty runs, false alarms per hour, delays, ROC "
                     "AUCs and isolation. Without --far or --threshold the rule is the false-alarm quantile "
                     "at 0.01 per run, or at 1/(n+1) when the n calibration runs cannot certify 0.01; the "
-                    "rule applied is printed and written to the JSON. Progress goes to stderr.")
+                    "rule applied is printed and written to the JSON. Progress goes to stderr.",
+        **help_layout("ehadata evaluate datasets/quickstart.h5 --diagnoser fdtde-replay --far 0.05 "
+                      "--json evaluate.json --per-run runs.csv --plots plots"))
     p.add_argument("file", metavar="FILE", help="dataset file (.h5)")
     p.add_argument("--diagnoser", required=True, metavar="NAME", help=f"one of {', '.join(DIAGNOSERS)}")
     add_param_option(p)

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import sys
 
+from ehadata.commands import help_layout
 from ehadata.errors import ConfigError
 
 
@@ -21,7 +22,9 @@ def add_parser(subparsers) -> None:
                     "uninterrupted one. One generation writes an output at a time (lock FILE.h5.lock). "
                     "Before anything is written, the disk space, memory and planning time are estimated; "
                     "a job that exceeds the free disk, the machine's memory or "
-                    f"{PLANNING_LIMIT_S:.0f} s of planning is refused unless --force is given.")
+                    f"{PLANNING_LIMIT_S:.0f} s of planning is refused unless --force is given.",
+        **help_layout("ehadata generate generators/quickstart.toml -o datasets/quickstart.h5 --workers 2",
+                      "ehadata generate generators/quickstart.toml -o datasets/quickstart.h5 --resume"))
     p.add_argument("campaign", metavar="CAMPAIGN.toml", help="campaign file")
     p.add_argument("-o", "--output", metavar="FILE.h5", required=True, help="dataset file to write")
     p.add_argument("--workers", type=int, metavar="N", default=None,

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import argparse
 
+from ehadata.commands import help_layout
 from ehadata.commands.diagnoser_args import add_param_option
 
 
@@ -23,7 +24,10 @@ def add_parser(subparsers) -> None:
                                           f"{', '.join(DEFAULT_REPORT)}; 'stored' needs a signal name and 'ukf' "
                                           "is left out for time (the same model and test as 'ekf' at about "
                                           "twice its cost), so that the report on the quickstart file takes "
-                                          "about a minute. Add them with --diagnosers. Progress goes to stderr.")
+                                          "about a minute. Add them with --diagnosers. Progress goes to stderr.",
+                              **help_layout("ehadata report datasets/quickstart.h5 -o datasets/quickstart_report.html",
+                                            "ehadata report datasets/quickstart.h5 -o quick.html "
+                                            "--diagnosers fdtde-stored,pca,random-forest"))
     p.add_argument("file", metavar="FILE", help="dataset file (.h5)")
     p.add_argument("-o", "--output", required=True, metavar="REPORT.html")
     p.add_argument("--diagnosers", metavar="A,B,...",

@@ -15,14 +15,18 @@ import os
 import sys
 from pathlib import Path
 
+from ehadata.commands import help_layout
 from ehadata.errors import ConfigError
 from ehadata.reproduce import CHAPTERS
 
 
 def add_parser(subparsers: argparse._SubParsersAction) -> None:
     """Register the ``reproduce`` sub-command."""
-    parser = subparsers.add_parser("reproduce", help="reproduce the thesis's chapter results",
-                                   description=__doc__.splitlines()[0])
+    parser = subparsers.add_parser(
+        "reproduce", help="reproduce the thesis's chapter results",
+        description="Rerun the thesis's experiments of one chapter (or all) and print our numbers beside "
+                    "the thesis's, with a verdict per item (docs/reproduction.md).",
+        **help_layout("ehadata reproduce ch4 --json datasets/ch4.json --plots datasets/plots"))
     parser.add_argument("chapter", metavar="{" + ",".join(CHAPTERS + ("all",)) + "}")
     parser.add_argument("--json", type=Path, default=None, metavar="FILE", help="write the results as JSON")
     parser.add_argument("--plots", type=Path, default=None, metavar="DIR", help="write figures (PNG) here")

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 
+from ehadata.commands import help_layout
 from ehadata.commands.diagnoser_args import add_param_option
 
 
@@ -15,7 +16,9 @@ def add_parser(subparsers) -> None:
                               description="Fit each diagnoser on the training split and compute per-run and "
                                           "per-sample ROC curves on the validation and test splits (both of "
                                           "the dwell-applied score the alarm logic compares with the "
-                                          "threshold). Progress goes to stderr.")
+                                          "threshold). Progress goes to stderr.",
+                              **help_layout("ehadata roc datasets/quickstart.h5 --diagnosers "
+                                            "fdtde-stored,pca,random-forest --plot roc.png --csv roc.csv"))
     p.add_argument("file", metavar="FILE", help="dataset file (.h5)")
     p.add_argument("--diagnosers", required=True, metavar="A,B,...", help=f"comma-separated, from {', '.join(DIAGNOSERS)}")
     add_param_option(p)

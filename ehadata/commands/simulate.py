@@ -21,6 +21,7 @@ from pathlib import Path
 import numpy as np
 
 from ehadata import budget
+from ehadata.commands import help_layout
 from ehadata.errors import ConfigError, ResourceError, bad_value
 from ehadata.scenario import load_scenario
 from ehadata.simulation import simulate
@@ -28,8 +29,13 @@ from ehadata.simulation import simulate
 
 def add_parser(subparsers: argparse._SubParsersAction) -> None:
     """Register the ``simulate`` sub-command."""
-    parser = subparsers.add_parser("simulate", help="simulate one scenario file (TOML)",
-                                   description=__doc__.splitlines()[0])
+    parser = subparsers.add_parser(
+        "simulate", help="simulate one scenario file (TOML)",
+        description="Run one scenario file and print a one-line summary (status, RMS tracking error of a "
+                    "closed-loop scheme, CPU time); --csv writes one row per recorded sample: time_s, the true "
+                    "states, the valve command, the measurements, the reference, the ground truth and the "
+                    "controller's signals, each column named with its unit.",
+        **help_layout("ehadata simulate generators/examples/ch4_leakage.toml --csv ch4_leakage.csv"))
     parser.add_argument("scenario", type=Path, metavar="SCENARIO.toml")
     parser.add_argument("--csv", type=Path, default=None, metavar="FILE", help="write the run as CSV")
     parser.add_argument("--record-interval", type=float, default=None, metavar="SECONDS",

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import sys
 
+from ehadata.commands import help_layout
 
 def add_parser(subparsers) -> None:
     """Register ``validate``."""
@@ -12,7 +13,8 @@ def add_parser(subparsers) -> None:
         "validate", help="check a dataset: schema, checksums, statuses, completeness",
         description="Check a dataset file: schema and attributes, dimensions, every chunk's "
                     "Fletcher-32 checksum, run statuses, and the runs against the campaign stored "
-                    "in the file. Exit status 0 when sound, 1 when a problem is found.")
+                    "in the file. Exit status 0 when sound, 1 when a problem is found.",
+        **help_layout("ehadata validate datasets/quickstart.h5"))
     p.add_argument("file", metavar="FILE", help="dataset file (.h5)")
     p.set_defaults(func=run)
 

@@ -6,6 +6,7 @@ import argparse
 import shlex
 import sys
 
+from ehadata.commands import help_layout
 EPILOG = """\
 windows: run r gives the windows of L/dt samples starting at start, start + S, ... that fit in
 its record; the labels are taken at each window's last sample.
@@ -39,7 +40,8 @@ def add_parser(subparsers) -> None:
         description="Cut every run of a dataset into windows of --length-s seconds every --stride-s "
                     "seconds, label them, and write X (window, channel, sample) float32 with per-window "
                     "labels to a netCDF-4 file, run block by run block. Progress goes to stderr.",
-        epilog=EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
+        **help_layout("ehadata windows datasets/quickstart.h5 -o datasets/quickstart_windows.nc "
+                      "--length-s 0.5 --stride-s 0.25 --start-s 1", notes=EPILOG))
     p.add_argument("file", metavar="FILE", help="dataset file (.h5)")
     p.add_argument("-o", "--output", metavar="OUT.nc", required=True, help="netCDF-4 file to write")
     p.add_argument("--length-s", type=float, required=True, metavar="L",
