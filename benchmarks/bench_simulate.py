@@ -8,7 +8,7 @@ core of the machine (process pool). Numba compilation is done (and cached) befor
 
 The same timing is repeated on the thesis's two chapter-4 scenarios (C4-S1 healthy and C4-S2,
 the leakage fault from 6 s; ideal sensors), batches of ``--runs`` copies of each, for
-orientation: the leakage fault makes the plant take its finer step (SPEC §11) over 80 % of
+orientation: the leakage fault makes the plant take its finer step (docs/model.md §11) over 80 % of
 C4-S2, which costs most of the difference between the two.
 
 The naive baseline is the same loop as the thesis's Simulink model is usually rebuilt in
@@ -110,7 +110,7 @@ def naive_baseline(sc) -> float:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--runs", type=int, default=256, help="runs per batch (>= 256 for the issue's figure)")
+    ap.add_argument("--runs", type=int, default=256, help="runs per batch (>= 256 for the figures of docs/performance.md)")
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--duration", type=float, default=30.0, help="simulated seconds per run")
     ap.add_argument("--controller", default="ch4-proposed")

@@ -1,4 +1,4 @@
-"""Chapter 4: the thesis's claims (SPEC §6.1), FDTDE calibration, closed loop vs Radau, CLI."""
+"""Chapter 4: the thesis's claims (docs/model.md §6.1), FDTDE calibration, closed loop vs Radau, CLI."""
 
 import json
 
@@ -182,7 +182,7 @@ def test_pressure_aided_tde_tracks_under_loads_where_the_soed_tde_fails(name):
 
 @pytest.mark.parametrize("load_n, leakage", [(4000.0, 0.2), (3000.0, -0.2), (4000.0, 0.0)])
 def test_pressure_aided_proposed_over_the_randomisation_ranges(load_n, leakage):
-    """SPEC §7 ranges (load up to 4 kN, mismatch +-20 %): the pressure-aided proposed loop
+    """docs/model.md §7 ranges (load up to 4 kN, mismatch +-20 %): the pressure-aided proposed loop
     stays bounded below 1 mm RMS (its known failure, 4 kN with -20 % leakage, is in README)."""
     res = simulate(scenario_from_dict({
         "duration_s": 10.0, "controller": "ch4-proposed", "reference": "ch4", "gains": {"tde_jerk": "pressure"},

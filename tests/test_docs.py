@@ -101,6 +101,23 @@ def test_user_documents_cite_nothing_outside_the_repository(name):
     assert not re.search(r"\bissue \d|\bthe issue\b", text, re.I)
 
 
+#: The user's documents and campaign files: they cite docs/model.md, never SPEC.md or a development log.
+USER_TEXT_PREFIXES = ("README.md", "CHANGELOG.md", "docs/", "generators/", "analysis/", "datasets/",
+                      "ehadata/analysis/", "ehadata/commands/", "ehadata/metrics/", "ehadata/dataset/",
+                      "ehadata/learning/", "ehadata/reproduce/", "tests/analysis/")
+
+
+def test_user_texts_cite_no_spec_and_no_issue():
+    offending = {}
+    texts = {p: t for p, t in _repository_texts().items()
+             if p.startswith(USER_TEXT_PREFIXES) and not p.startswith("docs/tools/")}  # tools parse citations
+    for path, text in texts.items():
+        hits = re.findall(r"\bSPEC\b", text) + re.findall(r"\bissue \d+|\bthe issue\b", text, re.I)
+        if hits:
+            offending[path] = hits
+    assert len(texts) > 40 and not offending
+
+
 def _load_system_figure():
     spec = importlib.util.spec_from_file_location("system_figure", ROOT / "docs" / "tools" / "system_figure.py")
     module = importlib.util.module_from_spec(spec)

@@ -1,4 +1,4 @@
-"""The fixed-step simulator against a tight-tolerance reference integrator (SPEC §8, §11)."""
+"""The fixed-step simulator against a tight-tolerance reference integrator (docs/model.md §8, §11)."""
 
 from pathlib import Path
 

@@ -48,9 +48,9 @@ BOXES = (
     ("data", 45, 4, 22, 12, GREY, "Dataset (HDF5 / netCDF-4)",
      ("signals by group: states, command,", "measurements, reference, diagnoser", "outputs; per-sample ground truth;",
       "per-run labels, splits")),
-    ("ana", 71, 4, 28, 12, GREEN, "Offline analyser",
-     ("diagnosers fit on training runs:", "FDTDE, EKF/UKF, PCA, iForest, RF,", "NUIO / ESO / NDO replays",
-      "delay, false alarms, isolation, ROC;", "evaluate · roc · report (HTML)")),
+    ("ana", 71, 2.5, 28, 15, GREEN, "Offline analyser",
+     ("diagnosers fit on training runs:", "model-based FDTDE, EKF/UKF; learned", "PCA, iForest, RF, MiniRocket;",
+      "NUIO / ESO / NDO replays; stored", "in-loop NDO / LOE / NUIO outputs;", "delay, false alarms, isolation, ROC")),
 )
 
 #: (from, to, label, start side, end side, label offset (dx, dy))

@@ -1,4 +1,4 @@
-"""``ehadata design-nuio``: design one NUIO's gains by the LMI of SPEC §5.4.6.
+"""``ehadata design-nuio``: design one NUIO's gains by the LMI of docs/model.md §5.4.6.
 
 Prints H, K, R (scaled units: mm, mm/s, bar), the error eigenvalues at γ = 0, the range of
 their real parts over γ ∈ [-σ_n, 0], the solver and its status; ``--json FILE`` writes the

@@ -1,6 +1,6 @@
 """Reading datasets: labels in memory, signals read lazily, runs back as SimulationResult.
 
-The whole API, for analysers (issue 5)::
+The whole API, for analysers::
 
     with ehadata.open_dataset("datasets/quickstart.h5") as ds:
         ds.n_runs, ds.time_s, ds.record_interval_s      # runs, (T,) grid [s], interval [s]

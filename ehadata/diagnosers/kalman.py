@@ -1,6 +1,6 @@
 """EKF and UKF on the plant model (3.6) with normalised-innovation chi-square tests.
 
-Model (SPEC §1.1, nominal parameters of the run), augmented with two random-walk
+Model (docs/model.md §1.1, nominal parameters of the run), augmented with two random-walk
 disturbance states so that the slowly varying load, friction and flow errors do not
 show up as faults::
 
@@ -12,7 +12,7 @@ show up as faults::
 The filter works in scaled coordinates (mm, mm/s, bar, mm/s^2, bar/s) for conditioning,
 at the interval ``interval_s`` (a multiple of the file's), with the stored command averaged
 over each interval (the zero-order-held input) and RK4 sub-steps of at most ``1e-4`` s
-(the hydraulic mode is at 1750 rad/s, SPEC §8). The EKF's transition Jacobian is the exact
+(the hydraulic mode is at 1750 rad/s, docs/model.md §8). The EKF's transition Jacobian is the exact
 derivative of the RK4 map for the model linearised at the prior.
 
 Test statistic: the normalised innovation squared ``NIS_k = nu_k^T S_k^-1 nu_k``, with

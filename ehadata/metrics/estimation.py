@@ -2,7 +2,7 @@
 
 Some diagnosers estimate the size of the fault they detect (the NUIO bank's sensor-fault
 estimates ``f_hat_si``, the RLS loss of effectiveness ``1 - nu_hat``, the leakage
-coefficient backed out of the FDTDE residual, SPEC §5.1). :func:`size_estimation_report`
+coefficient backed out of the FDTDE residual, docs/model.md §5.1). :func:`size_estimation_report`
 compares such an estimate with the stored truth (``truth_*`` signals) over the part of each
 run where the diagnoser has declared the fault: from the detection on, as a DXC-style
 fault-size (parameter) estimation error [1]_.

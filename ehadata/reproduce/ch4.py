@@ -1,9 +1,9 @@
-"""Chapter 4: Table 4.1 (simulation) and the FDTDE detection of Figure 4.3 (SPEC §6.1, §7).
+"""Chapter 4: Table 4.1 (simulation) and the FDTDE detection of Figure 4.3 (docs/model.md §6.1, §7).
 
-Scenarios (SPEC §7): C4-S1, the healthy tracking of ``20 sin(0.2 pi t - pi/2)`` mm over 30 s,
+Scenarios (docs/model.md §7): C4-S1, the healthy tracking of ``20 sin(0.2 pi t - pi/2)`` mm over 30 s,
 and C4-S2, the same with the internal-leakage fault ``C_t0 = 2.5e-8``, ``alpha = 10 /s``,
 ``T_m = 6 s`` [RES-24], for the PID, BCTDE and proposed controllers, with a disturbance preset
-(``light`` by default: the thesis does not state its disturbances, SPEC §6.1).
+(``light`` by default: the thesis does not state its disturbances, docs/model.md §6.1).
 
 Metrics: RMS tracking error (4.32) over the whole 30 s [mm] and RMS command [V]; the FDTDE
 threshold of each controller is set by the calibration rule of §4.3.2 on its own healthy run

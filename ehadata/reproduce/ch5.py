@@ -1,17 +1,17 @@
-"""Chapter 5: the simulated fault schedule of section 5.4 and Figures 5.3-5.6 (SPEC §4.2, §6.2).
+"""Chapter 5: the simulated fault schedule of section 5.4 and Figures 5.3-5.6 (docs/model.md §4.2, §6.2).
 
-Scenario C5-SIM (SPEC §4.2, §7): reference (5.44) ``10 + 10 sin(pi t - pi/2)`` mm over 40 s;
+Scenario C5-SIM (docs/model.md §4.2, §7): reference (5.44) ``10 + 10 sin(pi t - pi/2)`` mm over 40 s;
 ideal for 0-10 s, the ``light`` disturbance from 10 s, the leakage (bias) fault
 ``C_t0 = C_f0 = 1.4e-10``, ``alpha = 10 /s`` from 20 s [DEF-2], and LOE ``nu = 0.4`` from
 30 s (the bias persists). Controllers: ``ch5-proposed``, ``ch5-c1``, ``ch5-c2`` with the
 package gains, the same with the thesis's k3 = 25, L2 = 65 ("thesis gains"), and
-``ch5-proposed-as-printed``. A 10-s run with no disturbance at all checks SPEC §6.2's
-"~0.01 mm in ideal conditions" (the platform applies the ``light`` parameter mismatch from
+``ch5-proposed-as-printed``. A 10-s run with no disturbance at all checks the
+"~0.01 mm in ideal conditions" of docs/model.md §6.2 (the platform applies the ``light`` parameter mismatch from
 t = 0, so the first 10 s of C5-SIM are not disturbance-free).
 
 Metrics: RMS (4.32) and max |e| over the whole run and per phase [mm]; the LOE detection
 time (first ``loe_alarm`` at or after 30 s; an alarm before is reported as a false alarm);
-the bias detection time from the NDO-2 residual (SPEC §5.2 [DEF-19]: threshold 1.5 x the
+the bias detection time from the NDO-2 residual (docs/model.md §5.2 [DEF-19]: threshold 1.5 x the
 healthy maximum of ``|r_zeta|`` measured on the fault-free twin run over [20, 40) s, the
 reference window being [18, 20) s); whether the position left the bounds y_l < y < y_u.
 
@@ -52,7 +52,7 @@ LOE_ONSET_S = 30.0
 PHASES = {"ideal": (1.0, 10.0), "disturbance": (10.0, 20.0), "bias": (20.0, 30.0), "loe": (30.0, 40.0)}
 LEAKAGE = {"kind": "leakage", "onset_s": LEAK_ONSET_S, "ct0": 1.4e-10, "alpha_per_s": 10.0}
 LOE = {"kind": "loe", "onset_s": LOE_ONSET_S, "nu_final": 0.4}
-#: Bias residual reference window (the last healthy 2 s, SPEC §5.2) and threshold margin [DEF-19].
+#: Bias residual reference window (the last healthy 2 s, docs/model.md §5.2) and threshold margin [DEF-19].
 BIAS_WINDOW = (18.0, 20.0)
 BIAS_MARGIN = 1.5
 
@@ -174,7 +174,7 @@ def format_table(results: dict) -> str:
     lines.append(f"Ours (package gains, whole run): proposed better than C1 / C2 by "
                  f"{results['improvement_vs_c1_pct']:.0f} % / {results['improvement_vs_c2_pct']:.0f} %.")
     ideal = ", ".join(f"{k} {_f(v['rms_error_mm'])}" for k, v in results["ideal_10s"].items())
-    lines.append(f"No disturbance, no mismatch, 1-10 s RMS [mm]: {ideal} (thesis/SPEC: ~0.01 for the nominal loop)")
+    lines.append(f"No disturbance, no mismatch, 1-10 s RMS [mm]: {ideal} (thesis: ~0.01 for the nominal loop, docs/model.md §6.2)")
     return "\n".join(lines)
 
 

@@ -1,6 +1,6 @@
 """Reproduction of chapter 6: NUIO bank FDEI (Figs. 6.3-6.6, Remark 6.5) and Table 6.1.
 
-Settings (SPEC §4.3, §6.3, §7): 25 s runs [DEF-14], sensor faults at 5 s with the profiles of
+Settings (docs/model.md §4.3, §6.3, §7): 25 s runs [DEF-14], sensor faults at 5 s with the profiles of
 §6.5.2 (d_s = -1; θ₁ = 20 + 5 sin πt mm/s, θ₂ = -70 + 10 saw(πt) mm/s², θ₃ = 5 bar/s)
 [DEF-15]; FDEI runs disturbance-free (C6-FD-*), tracking runs with the ``ch6`` disturbance
 preset (friction 10x₂ + 50 tanh(x₂/1e-3) N, light Q_Li and parameter mismatch) and all three
@@ -8,10 +8,10 @@ sensor faults (C6-C1, C6-C2); case 3 with the ``ch6case3`` preset (C6-C3). Contr
 their default sample time (1e-4 s), NUIO Design A (printed gains).
 
 Errors are true position minus reference (chapter-6 sign), RMS over the whole run as (4.32),
-in mm. Detection time is the first sample at which the alarm is 1 (SPEC §8).
+in mm. Detection time is the first sample at which the alarm is 1 (docs/model.md §8).
 
 :func:`reproduce` returns a JSON-ready dict; :func:`format_table` prints ours beside the
-thesis. Variants that SPEC §5.4.8 (iii) asks to make configurable are reported under
+thesis. Variants that docs/model.md §5.4.8 (iii) asks to make configurable are reported under
 ``"variants"``.
 """
 
@@ -145,7 +145,7 @@ def _calibration_runs(gains: dict, *, disturbance: str, sensors: str, runs_per_r
 
 def calibrate_thresholds(*, nuio_design: str = "mixed", factor: float = 1.5,
                          disturbance: str = "ch6") -> tuple[float, float, float]:
-    """μ_i = factor x max healthy |f̂_si| [DEF-22, SPEC §5.4 calibration rule].
+    """μ_i = factor x max healthy |f̂_si| [DEF-22], the calibration rule of docs/model.md §5.4.9.
 
     Healthy 25 s runs with ``disturbance`` of ch6-proposed and ch6-dsnuio, references of cases
     1 and 2, alarms disabled (so the loops never reconfigure); the maximum is over the four runs.
@@ -416,7 +416,7 @@ def format_table(results: dict) -> str:
         lines.append(f"{s:18s}{THESIS['detection_time_s'][s]:>12.4g}{_fmt(results['detection_time_s'][s]):>12s}"
                      f"   single fault: {_fmt(results['single_fault_detection_time_s'][s])}")
     if "variants" in results:
-        lines.append("Variants (SPEC §5.4.8 (iii)): RMS error [mm] case1 / case2")
+        lines.append("Variants (docs/model.md §5.4.8 (iii)): RMS error [mm] case1 / case2")
         for v, per_case in results["variants"].items():
             cells = [f"{k} " + "/".join(_fmt(per_case[c][k]["rms_error_mm"]) for c in CASES) for k in CONTROLLERS]
             lines.append(f"  {v}: " + ", ".join(cells))

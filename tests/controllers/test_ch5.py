@@ -1,4 +1,4 @@
-"""Chapter-5 controllers and diagnosers (SPEC §4.2, §5.2, §5.3): short closed-loop checks.
+"""Chapter-5 controllers and diagnosers (docs/model.md §4.2, §5.2, §5.3): short closed-loop checks.
 
 All chapter-5 controllers share one compiled kernel, so the simulator is compiled once.
 """
@@ -82,7 +82,7 @@ def test_bias_raises_error_without_the_ndos():
 
 
 def test_as_printed_decision_false_alarms_and_degrades_tracking():
-    """Documents SPEC §5.3.2 / RES-14: (5.43) on the shadow-run (5.33) flags a healthy run,
+    """Documents docs/model.md §5.3.2 / RES-14: (5.43) on the shadow-run (5.33) flags a healthy run,
     and (5.32) with the thesis's Gamma then tracks badly, leaving the position bounds."""
     light = simulate(_sc("ch5-proposed-as-printed", duration_s=3.0, disturbance="light"))
     yu, yl = bounds(light.time_s)

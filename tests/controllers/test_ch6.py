@@ -1,4 +1,4 @@
-"""Chapter-6 FTC: DSC + ESOs + NUIO bank (SPEC §4.3, §5.4-§5.6, §6.3; thesis §6.5).
+"""Chapter-6 FTC: DSC + ESOs + NUIO bank (docs/model.md §4.3, §5.4-§5.6, §6.3; thesis §6.5).
 
 Runs are batched in module-scoped fixtures (25 s at T_s = 1e-4 s, recorded every 1 ms).
 """
@@ -24,7 +24,7 @@ from ehadata.scenario import scenario_from_dict
 from ehadata.simulation import simulate
 
 FDEI_RUNS = [("position",), ("velocity",), ("pressure",), SENSORS, ()]
-#: True threshold crossings of the §6.5.2 profiles (SPEC §3.3): 5.250, 5.597, 5.357 s.
+#: True threshold crossings of the §6.5.2 profiles (docs/model.md §3.3): 5.250, 5.597, 5.357 s.
 CROSSINGS = {"position": 5.25, "velocity": 5.60, "pressure": 5.36}
 
 
@@ -81,7 +81,7 @@ def test_single_fault_own_estimate_and_detection_time(fdei, sensor):
 
 
 def test_thresholding_does_not_isolate(fdei):
-    """SPEC §5.4.8: with Design A the other NUIOs alarm on a single fault, and the
+    """docs/model.md §5.4.8: with Design A the other NUIOs alarm on a single fault, and the
     simultaneous-fault estimates are biased, so per-NUIO thresholding does not isolate."""
     pos = detection_times(fdei, FDEI_RUNS.index(("position",)))["detection_time_s"]
     vel = detection_times(fdei, FDEI_RUNS.index(("velocity",)))["detection_time_s"]
@@ -92,7 +92,7 @@ def test_thresholding_does_not_isolate(fdei):
 
 
 def test_dseso_error_is_fault_dominated(tracking):
-    """Table 6.1: DSESO ≈ 17.19 / 17.21 mm RMS, i.e. the RMS of f_s1 over 25 s (SPEC §6.3)."""
+    """Table 6.1: DSESO ≈ 17.19 / 17.21 mm RMS, i.e. the RMS of f_s1 over 25 s (docs/model.md §6.3)."""
     res = tracking["dseso"]
     for r in (0, 1):
         e = tracking_errors(res, r)
@@ -114,7 +114,7 @@ def test_ordering_with_position_fault(tracking):
 
 
 def test_literal_configuration_false_alarms_and_fails(tracking):
-    """SPEC §5.4.8: under the ch6 friction NUIO1 (Design A) false-alarms before the onset, the
+    """docs/model.md §5.4.8: under the ch6 friction NUIO1 (Design A) false-alarms before the onset, the
     proposed loop switches to a drifting dead-reckoned position, and with all three faults
     its error exceeds the fault-dominated DSESO: the Table-6.1 accuracy does not follow."""
     res = tracking["proposed"]
@@ -158,7 +158,7 @@ def test_working_configuration_tracks_position_fault(working):
 def test_working_configuration_fails_with_velocity_fault(working):
     """With the velocity fault too, NUIO1 (dead reckoning on y₂) integrates f_s2 and the
     reconfigured loops diverge or do worse than DSESO: no configuration recovers x₁ when the
-    position and velocity sensors are both faulty (SPEC §5.4.4, §5.4.8)."""
+    position and velocity sensors are both faulty (docs/model.md §5.4.4, §5.4.8)."""
     dseso = tracking_errors(working["dseso"], 2)["rms_error_mm"]
     assert 15.0 < dseso < 19.0
     for key in ("proposed", "dsnuio"):

@@ -1,4 +1,4 @@
-"""NUIO bank gains and LMI design: SPEC §5.4.3–§5.4.7, thesis (6.3)–(6.14), §6.5.1."""
+"""NUIO bank gains and LMI design: docs/model.md §5.4.3–§5.4.7, thesis (6.3)–(6.14), §6.5.1."""
 
 from __future__ import annotations
 
@@ -65,7 +65,7 @@ def _thesis_matrices():
 THESIS = _thesis_matrices()
 
 
-# ---------------------------------------------------------------- scaled model (SPEC §5.4.5)
+# ---------------------------------------------------------------- scaled model (docs/model.md §5.4.5)
 
 def test_scaled_model_matches_spec_constants():
     model = scaled_model(sensor="velocity")
@@ -73,7 +73,7 @@ def test_scaled_model_matches_spec_constants():
                          [0, 0, 0, -1]])
     np.testing.assert_allclose(model.A_g, expected, rtol=1e-6)
     np.testing.assert_array_equal(model.S, [[1, 0, 0, 0], [0, 1, 0, 1], [0, 0, 1, 0]])
-    assert model.sigma_n == pytest.approx(544.33, abs=0.01)          # SPEC §5.4.6: 544 s^-1
+    assert model.sigma_n == pytest.approx(544.33, abs=0.01)          # docs/model.md §5.4.6: 544 s^-1
     assert scaled_model(sensor="velocity", u_max_v=2.0).sigma_n == pytest.approx(2 * 544.33,
                                                                                  abs=0.02)
     assert {k: v.shape for k, v in model.E_sets.items()} == {
@@ -131,9 +131,9 @@ def test_rank_condition_table_of_spec_5_4_3():
         assert got == expected[sensor], sensor
 
 
-# ------------------------------------------------------- Design A, printed (SPEC §5.4.5, 5.4.7)
+# ------------------------------------------------------- Design A, printed (docs/model.md §5.4.5, 5.4.7)
 
-PRINTED_EIGENVALUES = {  # SPEC §5.4.5, with the printed number of decimals
+PRINTED_EIGENVALUES = {  # docs/model.md §5.4.5, with the printed number of decimals
     "position": ([-1.99, 0.0, -830 + 1667j, -830 - 1667j], 0.5),
     "velocity": ([-1.99, -300, -680 + 1621j, -680 - 1621j], 0.5),
     "pressure": ([-1.99, -300, -700 + 1695j, -700 - 1695j], 0.5),
@@ -166,7 +166,7 @@ def test_thesis_printed_r_contradicts_printed_h(sensor):
     printed = default_gains("printed")[sensor]
     R = THESIS[sensor]["R"]
     residual = np.eye(4) - R @ output_matrix(sensor)
-    assert residual.diagonal().max() == 2.0                                  # SPEC §5.4.5
+    assert residual.diagonal().max() == 2.0                                  # docs/model.md §5.4.5
     with pytest.raises(ConfigError, match=r"^H must equal I - R S"):
         NuioGains(sensor=sensor, H=printed.H, K=printed.K, R=R, E_names=("theta",),
                   design="printed", decay_rate=0.0, eigenvalues=printed.eigenvalues)
@@ -195,7 +195,7 @@ def test_default_gains_rejects_unknown_design():
         default_gains("x")
 
 
-# ---------------------------------------------------- Design B, decoupled (SPEC §5.4.6, 5.4.7)
+# ---------------------------------------------------- Design B, decoupled (docs/model.md §5.4.6, 5.4.7)
 
 def test_shipped_decoupled_gains_pass_verification_without_cvxpy(monkeypatch):
     monkeypatch.setitem(sys.modules, "cvxpy", None)
@@ -286,7 +286,7 @@ def test_design_without_cvxpy_names_the_extra(monkeypatch):
         design_nuio("velocity", 20.0)
 
 
-# ---------------------------------------------------------- thesis LMI (6.12) (SPEC §5.4.6)
+# ---------------------------------------------------------- thesis LMI (6.12) (docs/model.md §5.4.6)
 
 @pytest.mark.parametrize("sensor", SENSORS)
 def test_thesis_pi_is_never_positive_definite(sensor):
@@ -315,7 +315,7 @@ def test_thesis_lmi_is_infeasible_for_every_sensor():
         thesis_lmi_is_feasible("velocity", sigma=0.0)
 
 
-# -------------------------------------------------- LMI feasibility findings (SPEC §5.4.6 [CHK])
+# -------------------------------------------------- LMI feasibility findings (docs/model.md §5.4.6 [CHK])
 
 @pytest.mark.parametrize("sensor, names", [("velocity", ("phi2", "theta")),
                                            ("pressure", ("phi1", "theta"))])
@@ -415,7 +415,7 @@ def _simulate(gains, disturbance, xi0, psi_offset, u_v, duration_s=0.6):
         return np.concatenate([dxi, dpsi])
 
     y0 = S @ xi0
-    psi0 = np.append(y0, 0.0) - gains.R @ y0 + psi_offset        # SPEC §5.4.2 init + error
+    psi0 = np.append(y0, 0.0) - gains.R @ y0 + psi_offset        # docs/model.md §5.4.2 init + error
     t = np.linspace(0.0, duration_s, 301)
     sol = solve_ivp(rhs, (0.0, duration_s), np.concatenate([xi0, psi0]), t_eval=t,
                     method="DOP853", rtol=1e-10, atol=1e-12)
