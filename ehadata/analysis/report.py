@@ -23,7 +23,7 @@ from pathlib import Path
 import numpy as np
 
 from ehadata.analysis.evaluation import Evaluation, evaluate, provenance, split_runs, threshold_study
-from ehadata.analysis.plots import plot_delays, plot_roc, plot_scores, png_base64
+from ehadata.analysis.plots import plot_delays, plot_roc, plot_scores, png_base64, runs_per_class
 from ehadata.diagnosers import DEFAULT_REPORT, HEALTHY, Runs, make_diagnoser
 from ehadata.errors import ConfigError, NotApplicableError
 from ehadata.metrics import OUTCOMES, rank_diagnosers
@@ -238,9 +238,9 @@ def build_report(runs: Runs, *, title: str, names=None, params: dict | None = No
     parts.append(f"<img alt='delays' src='data:image/png;base64,{png_base64(plot_delays(delays))}'>")
     for n, ev in evals.items():
         h = ev.heldout
-        pick = np.r_[np.flatnonzero(h.healthy)[:2], np.flatnonzero(~h.healthy)[:4]]
+        pick = runs_per_class(h.labels["fault_class"])
         fig = plot_scores(h.time_s, ev.scores[pick], ev.threshold, h.onset_s[pick], h.labels["fault_class"][pick],
-                          title=n)
+                          run_index=h.index[pick], score_kind=ev.diagnoser.score_kind, title=n)
         parts.append(f"<img alt='{html.escape(n)} scores' src='data:image/png;base64,{png_base64(fig)}'>")
     parts.append("<p>Metric definitions: analysis/README.md.</p></body></html>")
     return "".join(parts)

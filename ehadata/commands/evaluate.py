@@ -44,18 +44,17 @@ def add_parser(subparsers) -> None:
 def _plots(ev, directory) -> None:
     from pathlib import Path
 
-    import numpy as np
-
-    from ehadata.analysis.plots import plot_roc, plot_scores, save
+    from ehadata.analysis.plots import plot_roc, plot_scores, runs_per_class, save
 
     out = Path(directory)
     out.mkdir(parents=True, exist_ok=True)
     h = ev.heldout
-    pick = np.r_[np.flatnonzero(h.healthy)[:3], np.flatnonzero(~h.healthy)[:5]]
+    pick = runs_per_class(h.labels["fault_class"], n_healthy=3)
     save(plot_scores(h.time_s, ev.scores[pick], ev.threshold, h.onset_s[pick], h.labels["fault_class"][pick],
-                     title=ev.name), out / f"{ev.name}_scores.png")
+                     run_index=h.index[pick], score_kind=ev.diagnoser.score_kind, title=ev.name),
+         out / f"{ev.name}_scores.png")
     if ev.roc is not None:
-        save(plot_roc({ev.name: ev.roc}, title=f"{ev.name}: per-run ROC"), out / f"{ev.name}_roc.png")
+        save(plot_roc({ev.name: ev.roc}, title=f"{ev.name}: per-run ROC, held-out runs"), out / f"{ev.name}_roc.png")
 
 
 def _print(ev, s) -> None:

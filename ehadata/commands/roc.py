@@ -56,5 +56,5 @@ def run(args: argparse.Namespace) -> int:
     if args.plot:
         from ehadata.analysis.plots import plot_roc, save
 
-        save(plot_roc(cmp.run, title="per-run ROC (held-out runs)"), args.plot)
+        save(plot_roc(cmp.run, title="per-run ROC, held-out runs"), args.plot)
     return 0

@@ -36,7 +36,7 @@ from typing import ClassVar
 import numpy as np
 
 from ehadata.diagnosers.base import Diagnoser
-from ehadata.diagnosers.observers import LOE_TRUTH, MULTIPLE, NUIO_CLASSES, SENSOR_TRUTH
+from ehadata.diagnosers.observers import LOE_TRUTH, MULTIPLE, NUIO_CLASSES, SENSOR_TRUTH, NuioReplay
 from ehadata.diagnosers.runs import HEALTHY, Runs
 from ehadata.errors import bad_value
 from ehadata.observers.nuio import ISOLATED_UNISOLABLE, THESIS_THRESHOLDS_SI
@@ -170,6 +170,10 @@ class NuioStored(Diagnoser):
         """The logged signed ``f_hat_si``, keyed by the sensor-fault truth signals (SI)."""
         f = self.fault_estimates(runs)
         return {name: f[:, :, c] for c, name in enumerate(SENSOR_TRUTH)}
+
+    #: The replay's vocabulary and true classes: the in-loop bank isolates the same classes.
+    isolation_vocabulary = NuioReplay.isolation_vocabulary
+    true_class = NuioReplay.true_class
 
     def predict_class(self, runs: Runs) -> np.ndarray:
         """``"healthy"`` until the alarm; then the bank's logged isolated sensor [DEF-23].

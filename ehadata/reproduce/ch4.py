@@ -127,13 +127,11 @@ def format_table(results: dict) -> str:
 
 def _plot(traces: dict, plots_dir: Path) -> list[Path]:
     """Figure 4.3 style: |delta_hat| against the threshold, healthy and faulty, per controller."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from matplotlib.figure import Figure  # no pyplot: the caller's backend stays as it is
 
     plots_dir.mkdir(parents=True, exist_ok=True)
-    fig, axes = plt.subplots(len(CONTROLLERS), 1, figsize=(8, 2.6 * len(CONTROLLERS)), sharex=True)
+    fig = Figure(figsize=(8, 2.6 * len(CONTROLLERS)), layout="tight")
+    axes = fig.subplots(len(CONTROLLERS), 1, sharex=True)
     for ax, key in zip(axes, CONTROLLERS):
         for case, colour in (("leakage", "tab:red"), ("healthy", "tab:blue")):  # healthy on top
             t, delta, mu = traces[(case, key)]
@@ -144,8 +142,6 @@ def _plot(traces: dict, plots_dir: Path) -> list[Path]:
         ax.set_title(f"FDTDE residual, {key}")
         ax.legend(loc="lower right", fontsize=7)
     axes[-1].set_xlabel("time [s]")
-    fig.tight_layout()
     path = plots_dir / "ch4_fdtde.png"
     fig.savefig(path, dpi=120)
-    plt.close(fig)
     return [path]

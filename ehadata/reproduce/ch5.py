@@ -179,16 +179,14 @@ def format_table(results: dict) -> str:
 
 
 def _plot(traces: dict, plots_dir: Path) -> list[Path]:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from matplotlib.figure import Figure  # no pyplot: the caller's backend stays as it is
 
     plots_dir.mkdir(parents=True, exist_ok=True)
     paths = []
     res = traces["proposed"]
     t = res.time_s
-    fig, ax = plt.subplots(3, 1, figsize=(8, 8), sharex=True)
+    fig = Figure(figsize=(8, 8), layout="tight")
+    ax = fig.subplots(3, 1, sharex=True)
     ax[0].plot(t, res["ndo_mismatched_estimate_m_s2"][0], lw=0.8)
     ax[0].set_ylabel("phi1_hat [m/s^2]")
     ax[0].set_title("ch5-proposed: mismatched, matched(+bias) disturbance and LOE estimates (cf. Fig. 5.3)")
@@ -199,19 +197,18 @@ def _plot(traces: dict, plots_dir: Path) -> list[Path]:
     thr = traces["proposed"].scenarios[0].controller.loe_threshold
     ax[2].axhline(1.0 - thr, color="r", lw=0.6, ls=":", label="1 - T_h")
     ax[2].set_ylim(0.0, 1.2)
-    ax[2].set_ylabel("nu")
+    ax[2].set_ylabel("nu [1]")
     ax[2].set_xlabel("t [s]")
     ax[2].legend(loc="lower left", fontsize=8)
     for a in ax:
         for x in (DISTURBANCE_START_S, LEAK_ONSET_S, LOE_ONSET_S):
             a.axvline(x, color="0.7", lw=0.5)
-    fig.tight_layout()
     p = plots_dir / "ch5_fig5_3_estimates.png"
     fig.savefig(p, dpi=110)
-    plt.close(fig)
     paths.append(p)
 
-    fig, ax = plt.subplots(figsize=(8, 4))
+    fig = Figure(figsize=(8, 4), layout="tight")
+    ax = fig.subplots()
     for key in ("c1", "c2", "proposed"):
         r = traces[key]
         ax.plot(r.time_s, (r["position_m"][0] - r["reference_position_m"][0]) * 1e3, lw=0.7, label=key)
@@ -219,10 +216,8 @@ def _plot(traces: dict, plots_dir: Path) -> list[Path]:
     ax.set_ylabel("e [mm]")
     ax.set_title("C5-SIM tracking errors (cf. Fig. 5.5)")
     ax.legend(fontsize=8)
-    fig.tight_layout()
     p = plots_dir / "ch5_fig5_5_errors.png"
     fig.savefig(p, dpi=110)
-    plt.close(fig)
     paths.append(p)
     return paths
 

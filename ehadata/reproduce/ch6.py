@@ -269,7 +269,7 @@ def reproduce(*, plots_dir=None, progress=print) -> dict:
     Parameters
     ----------
     plots_dir : path, optional
-        Write Figs. 6.3-6.7 style PNGs there (matplotlib, Agg backend).
+        Write Figs. 6.3-6.7 style PNGs there (matplotlib).
     progress : callable
         Called with one line per stage.
 
@@ -339,10 +339,7 @@ def reproduce(*, plots_dir=None, progress=print) -> dict:
 
 
 def _plots(out: Path, fdei_res, fdei_labels, tracking_res) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from matplotlib.figure import Figure  # no pyplot: the caller's backend stays as it is
 
     out.mkdir(parents=True, exist_ok=True)
     t = fdei_res.time_s
@@ -352,7 +349,8 @@ def _plots(out: Path, fdei_res, fdei_labels, tracking_res) -> None:
     for r, f in enumerate(fdei_labels):
         if f not in figs:
             continue
-        fig, axes = plt.subplots(3, 2, figsize=(11, 8), sharex=True)
+        fig = Figure(figsize=(11, 8), layout="tight")
+        axes = fig.subplots(3, 2, sharex=True)
         for i, sensor in enumerate(SENSORS):
             scale, unit = _DISPLAY[i]
             ax = axes[i, 0]
@@ -368,10 +366,9 @@ def _plots(out: Path, fdei_res, fdei_labels, tracking_res) -> None:
         axes[-1, 0].set_xlabel("time [s]")
         axes[-1, 1].set_xlabel("time [s]")
         fig.suptitle(f"FDEI of the NUIO bank, faults: {', '.join(f)} (Design A, disturbance-free)")
-        fig.tight_layout()
         fig.savefig(out / figs[f], dpi=110)
-        plt.close(fig)
-    fig, axes = plt.subplots(3, 1, figsize=(9, 9), sharex=True)
+    fig = Figure(figsize=(9, 9), layout="tight")
+    axes = fig.subplots(3, 1, sharex=True)
     for key, (res, tags) in tracking_res.items():
         r = tags.index(("case1", None))
         tt = res.time_s
@@ -387,9 +384,7 @@ def _plots(out: Path, fdei_res, fdei_labels, tracking_res) -> None:
     for ax in axes:
         ax.legend(fontsize=7)
     fig.suptitle("Case 1: comparative controllers, all three sensor faults at 5 s (Fig. 6.7 style)")
-    fig.tight_layout()
     fig.savefig(out / "fig6_7_case1_tracking.png", dpi=110)
-    plt.close(fig)
 
 
 def _fmt(x) -> str:

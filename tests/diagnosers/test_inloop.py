@@ -122,6 +122,11 @@ def test_nuio_stored_detects_and_isolates_the_position_bias(ch6):
     est = d.estimate_size(ch6)["truth_position_sensor_fault_m"]
     truth = ch6.signal("truth_position_sensor_fault_m")
     assert abs(est[POSITION, -1] - truth[POSITION, -1]) < 0.05 * truth[POSITION, -1]
+    # isolation is scored in the replay's vocabulary, so the evaluation can rate it
+    assert d.isolation_vocabulary() == ("healthy", *NUIO_CLASSES, MULTIPLE)
+    true = d.true_class(ch6)
+    assert true[POSITION] == "sensor_position" and true[PRESSURE] == "sensor_pressure"
+    assert set(true[:6]) == {"healthy"}
 
 
 def test_nuio_stored_thresholds_default_to_the_in_loop_ones(ch6):
