@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import math
 
+from ehadata.commands import help_layout
 from ehadata.commands.diagnoser_args import add_param_option
 
 
@@ -20,7 +21,9 @@ def add_parser(subparsers) -> None:
                     "none). Reports the three fractions of faulty runs, false alarms per hour, delays, ROC "
                     "AUCs and isolation. Without --far or --threshold the rule is the false-alarm quantile "
                     "at 0.01 per run, or at 1/(n+1) when the n calibration runs cannot certify 0.01; the "
-                    "rule applied is printed and written to the JSON. Progress goes to stderr.")
+                    "rule applied is printed and written to the JSON. Progress goes to stderr.",
+        **help_layout("ehadata evaluate datasets/quickstart.h5 --diagnoser fdtde-replay --far 0.05 "
+                      "--json evaluate.json --per-run runs.csv --plots plots"))
     p.add_argument("file", metavar="FILE", help="dataset file (.h5)")
     p.add_argument("--diagnoser", required=True, metavar="NAME", help=f"one of {', '.join(DIAGNOSER_NAMES)}")
     add_param_option(p)
@@ -41,18 +44,17 @@ def add_parser(subparsers) -> None:
 def _plots(ev, directory) -> None:
     from pathlib import Path
 
-    import numpy as np
-
-    from ehadata.analysis.plots import plot_roc, plot_scores, save
+    from ehadata.analysis.plots import plot_roc, plot_scores, runs_per_class, save
 
     out = Path(directory)
     out.mkdir(parents=True, exist_ok=True)
     h = ev.heldout
-    pick = np.r_[np.flatnonzero(h.healthy)[:3], np.flatnonzero(~h.healthy)[:5]]
+    pick = runs_per_class(h.labels["fault_class"], n_healthy=3)
     save(plot_scores(h.time_s, ev.scores[pick], ev.threshold, h.onset_s[pick], h.labels["fault_class"][pick],
-                     title=ev.name), out / f"{ev.name}_scores.png")
+                     run_index=h.index[pick], score_kind=ev.diagnoser.score_kind, title=ev.name),
+         out / f"{ev.name}_scores.png")
     if ev.roc is not None:
-        save(plot_roc({ev.name: ev.roc}, title=f"{ev.name}: per-run ROC"), out / f"{ev.name}_roc.png")
+        save(plot_roc({ev.name: ev.roc}, title=f"{ev.name}: per-run ROC, held-out runs"), out / f"{ev.name}_roc.png")
 
 
 def _print(ev, s) -> None:

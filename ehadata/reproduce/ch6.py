@@ -1,6 +1,6 @@
 """Reproduction of chapter 6: NUIO bank FDEI (Figs. 6.3-6.6, Remark 6.5) and Table 6.1.
 
-Settings (SPEC §4.3, §6.3, §7): 25 s runs [DEF-14], sensor faults at 5 s with the profiles of
+Settings (docs/model.md §4.3, §6.3, §7): 25 s runs [DEF-14], sensor faults at 5 s with the profiles of
 §6.5.2 (d_s = -1; θ₁ = 20 + 5 sin πt mm/s, θ₂ = -70 + 10 saw(πt) mm/s², θ₃ = 5 bar/s)
 [DEF-15]; FDEI runs disturbance-free (C6-FD-*), tracking runs with the ``ch6`` disturbance
 preset (friction 10x₂ + 50 tanh(x₂/1e-3) N, light Q_Li and parameter mismatch) and all three
@@ -8,10 +8,10 @@ sensor faults (C6-C1, C6-C2); case 3 with the ``ch6case3`` preset (C6-C3). Contr
 their default sample time (1e-4 s), NUIO Design A (printed gains).
 
 Errors are true position minus reference (chapter-6 sign), RMS over the whole run as (4.32),
-in mm. Detection time is the first sample at which the alarm is 1 (SPEC §8).
+in mm. Detection time is the first sample at which the alarm is 1 (docs/model.md §8).
 
 :func:`reproduce` returns a JSON-ready dict; :func:`format_table` prints ours beside the
-thesis. Variants that SPEC §5.4.8 (iii) asks to make configurable are reported under
+thesis. Variants that docs/model.md §5.4.8 (iii) asks to make configurable are reported under
 ``"variants"``.
 """
 
@@ -145,7 +145,7 @@ def _calibration_runs(gains: dict, *, disturbance: str, sensors: str, runs_per_r
 
 def calibrate_thresholds(*, nuio_design: str = "mixed", factor: float = 1.5,
                          disturbance: str = "ch6") -> tuple[float, float, float]:
-    """μ_i = factor x max healthy |f̂_si| [DEF-22, SPEC §5.4 calibration rule].
+    """μ_i = factor x max healthy |f̂_si| [DEF-22], the calibration rule of docs/model.md §5.4.9.
 
     Healthy 25 s runs with ``disturbance`` of ch6-proposed and ch6-dsnuio, references of cases
     1 and 2, alarms disabled (so the loops never reconfigure); the maximum is over the four runs.
@@ -269,7 +269,7 @@ def reproduce(*, plots_dir=None, progress=print) -> dict:
     Parameters
     ----------
     plots_dir : path, optional
-        Write Figs. 6.3-6.7 style PNGs there (matplotlib, Agg backend).
+        Write Figs. 6.3-6.7 style PNGs there (matplotlib).
     progress : callable
         Called with one line per stage.
 
@@ -339,10 +339,7 @@ def reproduce(*, plots_dir=None, progress=print) -> dict:
 
 
 def _plots(out: Path, fdei_res, fdei_labels, tracking_res) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from matplotlib.figure import Figure  # no pyplot: the caller's backend stays as it is
 
     out.mkdir(parents=True, exist_ok=True)
     t = fdei_res.time_s
@@ -352,7 +349,8 @@ def _plots(out: Path, fdei_res, fdei_labels, tracking_res) -> None:
     for r, f in enumerate(fdei_labels):
         if f not in figs:
             continue
-        fig, axes = plt.subplots(3, 2, figsize=(11, 8), sharex=True)
+        fig = Figure(figsize=(11, 8), layout="tight")
+        axes = fig.subplots(3, 2, sharex=True)
         for i, sensor in enumerate(SENSORS):
             scale, unit = _DISPLAY[i]
             ax = axes[i, 0]
@@ -368,10 +366,9 @@ def _plots(out: Path, fdei_res, fdei_labels, tracking_res) -> None:
         axes[-1, 0].set_xlabel("time [s]")
         axes[-1, 1].set_xlabel("time [s]")
         fig.suptitle(f"FDEI of the NUIO bank, faults: {', '.join(f)} (Design A, disturbance-free)")
-        fig.tight_layout()
         fig.savefig(out / figs[f], dpi=110)
-        plt.close(fig)
-    fig, axes = plt.subplots(3, 1, figsize=(9, 9), sharex=True)
+    fig = Figure(figsize=(9, 9), layout="tight")
+    axes = fig.subplots(3, 1, sharex=True)
     for key, (res, tags) in tracking_res.items():
         r = tags.index(("case1", None))
         tt = res.time_s
@@ -387,9 +384,7 @@ def _plots(out: Path, fdei_res, fdei_labels, tracking_res) -> None:
     for ax in axes:
         ax.legend(fontsize=7)
     fig.suptitle("Case 1: comparative controllers, all three sensor faults at 5 s (Fig. 6.7 style)")
-    fig.tight_layout()
     fig.savefig(out / "fig6_7_case1_tracking.png", dpi=110)
-    plt.close(fig)
 
 
 def _fmt(x) -> str:
@@ -416,7 +411,7 @@ def format_table(results: dict) -> str:
         lines.append(f"{s:18s}{THESIS['detection_time_s'][s]:>12.4g}{_fmt(results['detection_time_s'][s]):>12s}"
                      f"   single fault: {_fmt(results['single_fault_detection_time_s'][s])}")
     if "variants" in results:
-        lines.append("Variants (SPEC §5.4.8 (iii)): RMS error [mm] case1 / case2")
+        lines.append("Variants (docs/model.md §5.4.8 (iii)): RMS error [mm] case1 / case2")
         for v, per_case in results["variants"].items():
             cells = [f"{k} " + "/".join(_fmt(per_case[c][k]["rms_error_mm"]) for c in CASES) for k in CONTROLLERS]
             lines.append(f"  {v}: " + ", ".join(cells))
