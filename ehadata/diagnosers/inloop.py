@@ -36,7 +36,7 @@ from typing import ClassVar
 import numpy as np
 
 from ehadata.diagnosers.base import Diagnoser
-from ehadata.diagnosers.observers import LOE_TRUTH, NUIO_CLASSES, SENSOR_TRUTH, UNISOLABLE
+from ehadata.diagnosers.observers import LOE_TRUTH, MULTIPLE, NUIO_CLASSES, SENSOR_TRUTH, NuioReplay
 from ehadata.diagnosers.runs import HEALTHY, Runs
 from ehadata.errors import bad_value
 from ehadata.observers.nuio import ISOLATED_UNISOLABLE, THESIS_THRESHOLDS_SI
@@ -171,11 +171,19 @@ class NuioStored(Diagnoser):
         f = self.fault_estimates(runs)
         return {name: f[:, :, c] for c, name in enumerate(SENSOR_TRUTH)}
 
+    def isolation_vocabulary(self) -> tuple[str, ...]:
+        """As the replayed bank's: ``healthy``, the three sensors and ``multiple`` (code 4)."""
+        return NuioReplay.isolation_vocabulary(self)
+
+    def true_class(self, runs: Runs) -> np.ndarray:
+        """Each run's class in that vocabulary, as for the replayed bank (``actuator`` lies outside it)."""
+        return NuioReplay.true_class(self, runs)
+
     def predict_class(self, runs: Runs) -> np.ndarray:
         """``"healthy"`` until the alarm; then the bank's logged isolated sensor [DEF-23].
 
         Code 4 of the bank (several alarmed NUIOs consistent, or none) gives
-        ``"unisolable"``; while the bank itself has isolated nothing (code 0: no in-loop
+        ``"multiple"``; while the bank itself has isolated nothing (code 0: no in-loop
         alarm), the channel with the largest score is taken.
         """
         self._check_fitted("threshold_")
@@ -183,7 +191,7 @@ class NuioStored(Diagnoser):
         alarm = self.decide(self._arm(self._combine(ch), runs), runs.time_s).astype(bool)
         code = np.nan_to_num(runs.signal(NUIO_ISOLATED).astype(np.float64), nan=0.0).astype(np.int64)
         best = np.array(NUIO_CLASSES)[np.argmax(np.nan_to_num(ch, nan=-1.0, neginf=-1.0), axis=2)]
-        names = np.array(["", *NUIO_CLASSES, UNISOLABLE], dtype=object)
+        names = np.array(["", *NUIO_CLASSES, MULTIPLE], dtype=object)
         cls = np.where(code == 0, best, names[np.clip(code, 0, ISOLATED_UNISOLABLE)]).astype(str)
         return np.where(alarm, cls, HEALTHY)
 

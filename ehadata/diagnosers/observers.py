@@ -588,7 +588,7 @@ class NdoReplay(_HealthyScaled):
         for i, (t0, t1) in enumerate(windows):
             in_win = (t >= t0) & (t < t1)
             if in_win.any():
-                mean = float(np.sum(phi2[i, in_win]) / np.count_nonzero(in_win))
+                mean = float(np.cumsum(phi2[i, in_win])[-1] / np.count_nonzero(in_win))  # the loop's running sum
                 after = t >= t1
                 bias[i, after] = phi2[i, after] - mean
             bias[i, np.isnan(phi2[i])] = np.nan

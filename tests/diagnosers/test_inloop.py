@@ -11,7 +11,7 @@ import pytest
 from ehadata.analysis import open_runs
 from ehadata.diagnosers import (DIAGNOSERS, LoeStored, NdoReplay, NdoStored, NuioReplay, NuioStored,
                                 make_diagnoser)
-from ehadata.diagnosers.observers import NUIO_CLASSES, UNISOLABLE
+from ehadata.diagnosers.observers import MULTIPLE, NUIO_CLASSES
 from ehadata.errors import NotApplicableError
 from ehadata.metrics import ThesisMargin
 from ehadata.observers.nuio import NO_ISO
@@ -75,9 +75,8 @@ def test_ndo_replay_reproduces_the_stored_residuals(ch5):
     e = NdoReplay(ndo_error_feedback="stored").estimates(ch5)
     np.testing.assert_array_equal(e[:, :, 0], ch5.signal("ndo_matched_estimate_m_s3"))
     np.testing.assert_array_equal(1.0 - e[:, :, 2], ch5.signal("loe_residual"))
-    # the replay's reference mean is a pairwise sum, the loop's a running one: last bits only
     stored = ch5.signal("ndo_bias_residual_m_s3")
-    np.testing.assert_allclose(e[:, :, 1], stored, rtol=0, atol=1e-12 * np.max(np.abs(stored)))
+    np.testing.assert_array_equal(e[:, :, 1], stored)   # the reference mean summed in the loop's order
     assert np.max(np.abs(stored)) > 0
 
 
@@ -118,7 +117,10 @@ def test_nuio_stored_detects_and_isolates_the_position_bias(ch6):
     cls = d.predict_class(ch6)
     assert set(cls[:6].ravel()) == {"healthy"}
     assert cls[POSITION, -1] == "sensor_position" and cls[PRESSURE, -1] == "sensor_pressure"
-    assert set(np.unique(cls)) <= {"healthy", *NUIO_CLASSES, UNISOLABLE}
+    assert set(np.unique(cls)) <= {"healthy", *NUIO_CLASSES, MULTIPLE}
+    assert d.isolation_vocabulary() == NuioReplay().isolation_vocabulary()
+    np.testing.assert_array_equal(d.true_class(ch6), NuioReplay().true_class(ch6))
+    assert d.true_class(ch6)[POSITION] == "sensor_position"
     est = d.estimate_size(ch6)["truth_position_sensor_fault_m"]
     truth = ch6.signal("truth_position_sensor_fault_m")
     assert abs(est[POSITION, -1] - truth[POSITION, -1]) < 0.05 * truth[POSITION, -1]
