@@ -434,7 +434,10 @@ class Ekf(_KalmanBase):
         return f
 
     def _update(self, f, z, H) -> bool:
-        f.update(z, HJacobian=f.h_jacobian, Hx=f.h_x)
+        try:
+            f.update(z, HJacobian=f.h_jacobian, Hx=f.h_x)
+        except np.linalg.LinAlgError:  # a singular innovation covariance: the filter has lost the run
+            return False
         return bool(np.isfinite(f.x).all())
 
 
