@@ -428,17 +428,16 @@ def evaluate(runs: Runs, diagnoser: Diagnoser | str, *, threshold: float | None 
             rocs.append(None)
     confusion = isolation = truth = None
     if diagnoser.isolating:
-        cls = diagnoser.predict_class(heldout)
         last = np.maximum(np.where(heldout.ok, len(heldout.time_s),
                                    np.searchsorted(heldout.time_s, np.nan_to_num(div, nan=np.inf))) - 1, 0)
-        isolated = cls[np.arange(len(heldout)), last]
         truth = diagnoser.true_class(heldout)
+        codes, isolated = _class_codes(diagnoser, heldout, last, truth)
         ev = report.evaluated
         vocab = list(diagnoser.isolation_vocabulary())
         labels = vocab + sorted((set(truth[ev].tolist()) | set(isolated[ev].tolist())) - set(vocab))
         confusion = confusion_report(truth[ev], isolated[ev], labels=labels)
-        isolation = isolation_report(cls, heldout.time_s, heldout.onset_s, truth, status=status, diverged_at_s=div,
-                                     persist_s=persist_s, arm_s=arm)
+        isolation = isolation_report(codes["samples"], heldout.time_s, heldout.onset_s, codes["truth"],
+                                     status=status, diverged_at_s=div, persist_s=persist_s, arm_s=arm)
     else:
         isolated = np.where(np.isin(report.outcome, (DETECTED, FALSE_ALARM)), "faulty", HEALTHY)
     size = size_estimation(diagnoser, heldout, report)
@@ -450,6 +449,42 @@ def evaluate(runs: Runs, diagnoser: Diagnoser | str, *, threshold: float | None 
                       calibration_scores=calib_scores, report=report, roc=rocs[0], sample_roc=rocs[1],
                       isolated_class=isolated, true_class=truth, confusion=confusion, isolation=isolation,
                       size_estimation=size)
+
+
+def _class_codes(diagnoser: Diagnoser, runs: Runs, last: np.ndarray, truth: np.ndarray) -> tuple[dict, np.ndarray]:
+    """Isolated classes as one-character codes, predicted in blocks of runs; the class at ``last``.
+
+    :meth:`~ehadata.diagnosers.Diagnoser.predict_class` gives an array of class names per
+    sample (tens of bytes a sample); each block of :data:`~ehadata.diagnosers.base.SCORE_BLOCK_RUNS`
+    runs is mapped at once to one character per sample (every class name, predicted or true, to
+    its own character), which is all :func:`~ehadata.metrics.isolation_report` compares.
+
+    Returns
+    -------
+    codes : dict
+        ``"samples"``: ndarray of str (one character), shape (n_runs, n_time); ``"truth"``:
+        the true classes in the same code, shape (n_runs,).
+    isolated : ndarray of str, shape (n_runs,)
+        The isolated class at sample ``last[i]`` of run ``i``.
+    """
+    from ehadata.diagnosers.base import SCORE_BLOCK_RUNS
+
+    code: dict[str, str] = {}
+
+    def chars(names: np.ndarray) -> np.ndarray:
+        u, inv = np.unique(names, return_inverse=True)
+        table = np.array([code.setdefault(str(c), chr(0x100 + len(code))) for c in u.tolist()], dtype="<U1")
+        return table[inv.reshape(names.shape)]
+
+    truth_codes = chars(np.asarray(truth, dtype=str))
+    samples = np.empty((len(runs), len(runs.time_s)), dtype="<U1")
+    isolated = np.empty(len(runs), dtype=object)
+    for a in range(0, len(runs), SCORE_BLOCK_RUNS):
+        rows = np.arange(a, min(a + SCORE_BLOCK_RUNS, len(runs)))
+        cls = diagnoser.predict_class(runs.subset(rows))
+        isolated[rows] = cls[np.arange(rows.size), last[rows]]
+        samples[rows] = chars(cls)
+    return {"samples": samples, "truth": truth_codes}, isolated.astype(str)
 
 
 def size_estimation(diagnoser: Diagnoser, heldout: Runs, report: DetectionReport, *,

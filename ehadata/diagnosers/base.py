@@ -59,6 +59,8 @@ from ehadata.metrics import (DEFAULT_TARGET_FAR, FalseAlarmQuantile, Fixed, alar
                              check_rule_applies, check_score_kind, default_target_far, smallest_certifiable_far)
 
 FAR_PER = ("run", "sample")
+#: Runs scored together by :meth:`Diagnoser.score` (and predicted together by the evaluation).
+SCORE_BLOCK_RUNS = 32
 
 
 class NotFittedError(NotApplicableError):
@@ -363,10 +365,21 @@ class Diagnoser(BaseEstimator):
         return self._arm(self._score_channels(runs), runs)
 
     def score(self, runs: Runs) -> np.ndarray:
-        """Detection score, shape ``(n_runs, n_time)``, higher = more faulty."""
+        """Detection score, shape ``(n_runs, n_time)``, higher = more faulty.
+
+        Runs are scored in blocks of :data:`SCORE_BLOCK_RUNS` (every diagnoser scores each
+        run on its own), so that the signals read and the intermediate arrays are those of
+        one block, whatever the number of runs.
+        """
         self.check_applicable(runs)
-        raw = self._combine(self._score_channels(runs))
-        return self._arm(raw, runs)
+        n = len(runs)
+        if n <= SCORE_BLOCK_RUNS:
+            return self._arm(self._combine(self._score_channels(runs)), runs)
+        out = np.empty((n, runs.time_s.shape[0]))
+        for a in range(0, n, SCORE_BLOCK_RUNS):
+            block = runs.subset(np.arange(a, min(a + SCORE_BLOCK_RUNS, n)))
+            out[a:a + len(block)] = self._arm(self._combine(self._score_channels(block)), block)
+        return out
 
     # ------------------------------------------------------------------ decisions
     def decide(self, scores, time_s: np.ndarray | None = None, *,
