@@ -38,6 +38,7 @@ COMMAND_MODULES = (
     "evaluate",
     "roc",
     "report",
+    "benchmark",
 )
 
 
