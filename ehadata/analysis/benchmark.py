@@ -346,14 +346,15 @@ def run_benchmark(suite_path, out_dir, *, runs_per_class: int | None = None, wor
         The content of ``benchmark.json``.
     """
     from ehadata.analysis.benchmark_report import benchmark_document, write_html, write_markdown
-    from ehadata.diagnosers import DEFAULT_REPORT, make_diagnoser
+    from ehadata.diagnosers import DEFAULT_REPORT, DIAGNOSERS
     from ehadata.execution import check_workers
 
     say = progress or (lambda msg: None)
     check_workers(workers)
     names = list(DEFAULT_REPORT if diagnosers is None else diagnosers)
-    for n in names:
-        make_diagnoser(n)  # an unknown name fails before any work
+    unknown = [n for n in names if n not in DIAGNOSERS]
+    if unknown or not names:
+        raise bad_value("--diagnosers", f"names from {', '.join(DIAGNOSERS)}", unknown[0] if unknown else "")
     suite = load_suite(suite_path)
     out = Path(out_dir)
     for e in suite.entries:  # every size is checked before anything is generated

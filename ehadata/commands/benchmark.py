@@ -31,7 +31,8 @@ def add_parser(subparsers) -> None:
                    help=f"processes for generation and evaluation (default: the CPUs, here {available_cpus()})")
     p.add_argument("--resume", action="store_true", help="finish or reuse an earlier benchmark in DIR")
     p.add_argument("--diagnosers", metavar="A,B", default=None,
-                   help="comma-separated diagnosers (default: every one of 'ehadata report')")
+                   help="comma-separated diagnosers (default: every registered one but 'stored', which needs a "
+                        "signal name, and 'ukf', the EKF's model and test at twice its cost)")
     p.set_defaults(func=run, interrupted_hint="finished datasets and evaluations are kept: run the same command "
                                               "with --resume to finish")
 

@@ -166,3 +166,10 @@ def test_suite_size_replaces_the_campaign_runs_and_is_stored(suite):
     assert [k.runs for k in c.classes] == [5, 5, 5] and "runs = 40" not in c.text
     with pytest.raises(ConfigError, match="runs-per-class"):
         scaled_campaign(SuiteEntry(file=suite.parent / "t4.toml", runs=12), runs_per_class=True)
+
+
+def test_unknown_diagnoser_is_refused_before_any_work(suite, tmp_path, capsys):
+    assert main(["benchmark", str(suite), "-o", str(tmp_path / "x"), "--diagnosers", "fdtde-stored,kalman"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "--diagnosers must be names from" in err[0] and "'kalman'" in err[0]
+    assert not (tmp_path / "x").exists()
