@@ -259,8 +259,9 @@ def _generate_all(suite: Suite, out: Path, *, runs_per_class, workers, resume, s
 
     campaigns = [scaled_campaign(e, runs_per_class=runs_per_class) for e in suite.entries]
     names = [c.name for c in campaigns]
-    if len(set(names)) != len(names):
-        raise ConfigError(f"{suite.path}: two campaigns share the name {next(n for n in names if names.count(n) > 1)!r}")
+    twice = sorted(n for n in set(names) if names.count(n) > 1)
+    if twice:
+        raise ConfigError(f"{suite.path}: two campaigns share the name {twice[0]!r}")
     (out / "datasets").mkdir(parents=True, exist_ok=True)
     done = []
     for k, c in enumerate(campaigns, 1):

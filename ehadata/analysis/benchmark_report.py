@@ -173,7 +173,8 @@ def _confusions(diagnosers: dict) -> list[str]:
         cm = c["confusion"]
         labels = cm["labels"]
         rows = [[t, *row] for t, row in zip(labels, cm["matrix"])]
-        parts.append(f"<p>{html.escape(d)}: isolation accuracy {_ci(c['isolation_accuracy'], c['isolation_accuracy_ci'])} "
+        accuracy = _ci(c["isolation_accuracy"], c["isolation_accuracy_ci"])
+        parts.append(f"<p>{html.escape(d)}: isolation accuracy {accuracy} "
                      f"(rows: true class, columns: isolated class, held-out runs)</p>")
         parts.append(_html_table(["true \\ isolated", *labels], rows))
     return parts
