@@ -113,8 +113,9 @@ def markdown(doc: dict) -> str:
     lines += ["", "Detected: fraction of the faulty held-out runs whose first alarm is at or after the onset "
               "(an alarm before the onset is a false alarm, never a detection). Rank: by detected fraction "
               "within a campaign, each diagnoser at its own calibrated threshold; equal fractions share a rank "
-              "(`2=`). Intervals: Wilson 95 %. Isolation: class at the end of each faulty run's valid record, "
-              "missed runs counted wrong.", ""]
+              "(`2=`). False alarms / h: first false alarms per hour of armed fault-free time (healthy runs, and "
+              "faulty runs before their onset). Intervals: Wilson 95 %. Isolation: class at the end of each "
+              "faulty run's valid record, missed runs counted wrong.", ""]
     return "\n".join(lines)
 
 
