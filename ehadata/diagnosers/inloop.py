@@ -171,13 +171,9 @@ class NuioStored(Diagnoser):
         f = self.fault_estimates(runs)
         return {name: f[:, :, c] for c, name in enumerate(SENSOR_TRUTH)}
 
-    def isolation_vocabulary(self) -> tuple[str, ...]:
-        """As the replayed bank's: ``healthy``, the three sensors and ``multiple`` (code 4)."""
-        return NuioReplay.isolation_vocabulary(self)
-
-    def true_class(self, runs: Runs) -> np.ndarray:
-        """Each run's class in that vocabulary, as for the replayed bank (``actuator`` lies outside it)."""
-        return NuioReplay.true_class(self, runs)
+    #: The bank's vocabulary and true classes, as for the replayed bank.
+    isolation_vocabulary = NuioReplay.isolation_vocabulary
+    true_class = NuioReplay.true_class
 
     def predict_class(self, runs: Runs) -> np.ndarray:
         """``"healthy"`` until the alarm; then the bank's logged isolated sensor [DEF-23].
