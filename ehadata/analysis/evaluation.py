@@ -335,11 +335,16 @@ def _true_size(runs: Runs) -> np.ndarray | None:
              "truth_position_sensor_fault_m", "truth_velocity_sensor_fault_m_s", "truth_pressure_sensor_fault_pa")
     if not all(n in runs.names for n in names):
         return None
+    from ehadata.diagnosers.base import SCORE_BLOCK_RUNS
+
     total = np.zeros((len(runs), runs.time_s.shape[0]))
-    for n in names:
-        x = np.abs(np.nan_to_num(runs.signal(n)))
-        scale = np.nanmax(x, axis=1, keepdims=True)
-        total = np.maximum(total, np.divide(x, scale, out=np.zeros_like(x), where=scale > 0))
+    for a in range(0, len(runs), SCORE_BLOCK_RUNS):    # read in blocks of runs, as the scores
+        rows = np.arange(a, min(a + SCORE_BLOCK_RUNS, len(runs)))
+        block = runs.subset(rows)
+        for n in names:
+            x = np.abs(np.nan_to_num(block.signal(n)))
+            scale = np.nanmax(x, axis=1, keepdims=True)
+            total[rows] = np.maximum(total[rows], np.divide(x, scale, out=np.zeros_like(x), where=scale > 0))
     return total
 
 
