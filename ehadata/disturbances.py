@@ -1,4 +1,4 @@
-"""Disturbance and model-uncertainty presets (SPEC §2, [DEF-4]).
+"""Disturbance and model-uncertainty presets (docs/model.md §2, [DEF-4]).
 
 The mechanical disturbance is ``phi_1 = -(F_fric(x2) + F_ext(t))/m + Delta_1`` with
 ``F_fric = k_v x2 + F_c tanh(x2/v_s)`` (RES-3, RES-4) and
@@ -108,7 +108,7 @@ _LIGHT = Disturbance(
     leakage_mismatch=0.20,
 )
 
-#: The presets of SPEC §2.3 (all are choices, not thesis data).
+#: The presets of docs/model.md §2.3 (all are choices, not thesis data).
 PRESETS: dict[str, Disturbance] = {
     "ideal": Disturbance(),
     "light": _LIGHT,

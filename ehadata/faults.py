@@ -1,4 +1,4 @@
-"""Fault models (SPEC §3): internal leakage, loss of effectiveness, valve bias, sensor faults.
+"""Fault models (docs/model.md §3): internal leakage, loss of effectiveness, valve bias, sensor faults.
 
 Any number of faults may be active at once. Each fault has an onset ``onset_s`` and an
 optional end ``end_s`` (the fault is removed then); the simulator steps exactly to both.
@@ -7,11 +7,11 @@ optional end ``end_s`` (the fault is removed then); the simulator steps exactly 
   ``C_t sqrt|P_L| sgn P_L`` to the leakage flow (3.8).
 * :class:`LossOfEffectiveness` — ``u_f = nu(t) u`` (2.1), (3.10): nu steps (or ramps over
   ``ramp_s``) from 1 to ``nu_final``.
-* :class:`ValveBias` — ``u_f = nu u + zeta_u``: an independent valve offset [V] (SPEC §3.2).
+* :class:`ValveBias` — ``u_f = nu u + zeta_u``: an independent valve offset [V] (docs/model.md §3.2).
 * :class:`SensorFault` — ``y_i = x_i + f_si`` with ``f' = d_s f + theta(t)`` integrated from the
   onset (6.2), or a step bias ``f = b`` when ``theta.kind == "step"``.
 
-Ground truth per sample (SPEC §3.4): each fault component's magnitude (``C_t(t)``, ``1 - nu``,
+Ground truth per sample (docs/model.md §3.4): each fault component's magnitude (``C_t(t)``, ``1 - nu``,
 ``zeta_u``, ``f_si``) and an active flag ``t >= onset and |magnitude| > 1 % of the steady one``.
 """
 
@@ -30,7 +30,7 @@ from ehadata.errors import ConfigError, bad_value
 TRUTH_CHANNELS = ("leakage", "loe", "valve_bias", "sensor_position", "sensor_velocity", "sensor_pressure")
 #: Units of the ground-truth magnitudes, per channel.
 TRUTH_UNITS = ("m^3/(s*Pa^0.5)", "1", "V", "m", "m/s", "Pa")
-#: Fraction of the steady magnitude above which a fault counts as active (SPEC §3.4).
+#: Fraction of the steady magnitude above which a fault counts as active (docs/model.md §3.4).
 ACTIVE_FRACTION = 0.01
 
 # Fault-table layout used by the compiled simulator: one row per fault.
@@ -141,7 +141,7 @@ class LossOfEffectiveness(_Fault):
 
 @dataclass(frozen=True, kw_only=True)
 class ValveBias(_Fault):
-    """Valve offset zeta_u [V] added to the command after saturation (SPEC §3.2)."""
+    """Valve offset zeta_u [V] added to the command after saturation (docs/model.md §3.2)."""
 
     bias_v: float
     kind: ClassVar[str] = "valve_bias"
@@ -193,7 +193,7 @@ class Theta:
 
 @dataclass(frozen=True, kw_only=True)
 class SensorFault(_Fault):
-    """Additive sensor fault f_si on position, velocity or pressure (SPEC §3.3).
+    """Additive sensor fault f_si on position, velocity or pressure (docs/model.md §3.3).
 
     Attributes
     ----------

@@ -1,8 +1,8 @@
-"""Plant parameters of the valve-controlled EHA (thesis Table 3.2, SPEC §1.2).
+"""Plant parameters of the valve-controlled EHA (thesis Table 3.2, docs/model.md §1.2).
 
 All values are SI. :class:`PlantParameters` is the *nominal* model the controllers use;
 the simulated (true) plant may differ from it by the relative mismatches of a
-:class:`ehadata.disturbances.Disturbance` (SPEC §2.2).
+:class:`ehadata.disturbances.Disturbance` (docs/model.md §2.2).
 """
 
 from __future__ import annotations
@@ -39,7 +39,7 @@ class PlantParameters:
         Nominal cross-port leakage C_0 [m^3/(s Pa)], (3.3).
     orifice_transition_pa : float
         Pressure p_tr [Pa] of the laminar-turbulent transition of the leakage-fault orifice
-        (SPEC §11): the fault flow is ``C_t P_L (P_L^2 + p_tr^2)^(-1/4)``, which equals the
+        (docs/model.md §11): the fault flow is ``C_t P_L (P_L^2 + p_tr^2)^(-1/4)``, which equals the
         thesis law ``C_t sqrt|P_L| sgn(P_L)`` (3.8) for ``|P_L| >> p_tr``. ``0`` gives the
         thesis-exact law, whose infinite slope at ``P_L = 0`` costs the fixed-step integrator
         its order: use a plant step of 2.5e-5 s or less with it. Default 1 kPa, which changes
@@ -64,7 +64,7 @@ class PlantParameters:
             else:
                 check.positive(f"plant.{f.name}", value)
 
-    # Derived constants of (3.6), SPEC §1.3 -------------------------------------------------
+    # Derived constants of (3.6), docs/model.md §1.3 -------------------------------------------------
     @property
     def hydraulic_gain(self) -> float:
         """4 beta_e / V_c [Pa/m^3]."""
@@ -96,7 +96,7 @@ class PlantParameters:
         return self.hydraulic_gain * self.leakage_coefficient
 
     def with_mismatch(self, *, damping: float, bulk_modulus: float, leakage: float) -> "PlantParameters":
-        """The true plant: B, beta_e and C_0 scaled by ``1 + delta`` (SPEC §2.2)."""
+        """The true plant: B, beta_e and C_0 scaled by ``1 + delta`` (docs/model.md §2.2)."""
         return replace(
             self,
             damping_n_s_m=self.damping_n_s_m * (1.0 + damping),

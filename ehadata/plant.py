@@ -6,7 +6,7 @@ State ``x = [y, y', P_L]`` (position [m], velocity [m/s], load pressure [Pa]):
 * ``x2' = -(B/m) x2 + (A/m) x3 - (F_fric(x2) + F_ext(t))/m``                     (3.4), (3.7)
 * ``x3' = (4 beta_e/V_c) (-A x2 - C_0 x3 - q_f(t, x3) + Q_L + Q_Li(t))``          (3.1), RES-1
 * ``Q_L = k_t u_f sqrt(max(P_s - sgn(u_f) x3, 0))``, ``u_f = nu(t) u + zeta_u(t)``  (3.2), (3.10)
-* ``q_f = C_t(t) x3 (x3^2 + p_tr^2)^(-1/4)`` (-> ``C_t sqrt|x3| sgn x3`` for p_tr = 0)  (3.8), SPEC §11
+* ``q_f = C_t(t) x3 (x3^2 + p_tr^2)^(-1/4)`` (-> ``C_t sqrt|x3| sgn x3`` for p_tr = 0)  (3.8), docs/model.md §11
 
 The functions take the packed vectors of :meth:`PlantParameters.vector` and
 :meth:`Disturbance.vector` as tuples (one run's column of the simulator's (field, run) arrays,
@@ -75,7 +75,7 @@ def actuator_faults(t, t_active, ft, n_faults):
 
 @nb.njit(cache=True, inline="always", error_model="numpy")
 def orifice_flow(ct, p, p_tr):
-    """Leakage-fault flow ``C_t p (p^2 + p_tr^2)^(-1/4)`` (3.8), SPEC §11 [m^3/s]."""
+    """Leakage-fault flow ``C_t p (p^2 + p_tr^2)^(-1/4)`` (3.8), docs/model.md §11 [m^3/s]."""
     if ct == 0.0:
         return 0.0
     if p_tr == 0.0:
@@ -115,7 +115,7 @@ def plant_rhs(x1, x2, x3, u, pv, dv, ct, nu, zeta, dist_on, f_ext, q_li):
 
 @nb.njit(cache=True, inline="always", error_model="numpy")
 def plant_rhs_given_tanh(x1, x2, x3, u, pv, dv, ct, nu, zeta, dist_on, f_ext, q_li, tanh_v):
-    """:func:`plant_rhs` with the friction's ``tanh(x2 / v_s)`` (Remark 3.2, SPEC §8) given:
+    """:func:`plant_rhs` with the friction's ``tanh(x2 / v_s)`` (Remark 3.2, docs/model.md §8) given:
     the simulator's lane loops evaluate it in a loop of its own (see
     :func:`ehadata.simulation.lanes.rk4_lanes`)."""
     dx2 = -pv[PP_BM] * x2 + pv[PP_WA] * x3
@@ -137,7 +137,7 @@ def plant_rhs_given_tanh(x1, x2, x3, u, pv, dv, ct, nu, zeta, dist_on, f_ext, q_
 
 @nb.njit(cache=True, inline="always", error_model="numpy")
 def forcing(t, dv):
-    """External load F_ext(t) [N] and matched flow disturbance Q_Li(t) [m^3/s] (SPEC §2.2)."""
+    """External load F_ext(t) [N] and matched flow disturbance Q_Li(t) [m^3/s] (docs/model.md §2.2)."""
     return dv[DP_F0] + dv[DP_FA] * math.sin(dv[DP_FW] * t), dv[DP_QA] * math.sin(dv[DP_QW] * t)
 
 

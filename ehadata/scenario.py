@@ -43,7 +43,7 @@ REFERENCE_PRESETS = {"ch4": CH4_REFERENCE, "ch5": CH5_REFERENCE, "ch6-case1": CH
                      "ch6-case2": CH6_CASE2_REFERENCE, "zero": Reference()}
 DEFAULT_PLANT_STEP_S = 1e-4
 #: Plant step while a leakage fault is present: the sqrt-like orifice law is locally stiff
-#: near P_L = 0 (slope C_t/sqrt(p_tr)), and RK4 at 1e-4 s loses its accuracy there (SPEC §11).
+#: near P_L = 0 (slope C_t/sqrt(p_tr)), and RK4 at 1e-4 s loses its accuracy there (docs/model.md §11).
 DEFAULT_LEAKAGE_PLANT_STEP_S = 5e-5
 TOP_LEVEL = ("duration_s", "controller", "disturbance", "sensors", "seed", "sample_time_s", "plant_step_s",
              "leakage_plant_step_s",
@@ -86,7 +86,7 @@ class Scenario:
 
     @property
     def true_plant(self) -> PlantParameters:
-        """The simulated plant: nominal parameters with the disturbance's mismatch (SPEC §2.2)."""
+        """The simulated plant: nominal parameters with the disturbance's mismatch (docs/model.md §2.2)."""
         d = self.disturbance
         return self.plant.with_mismatch(damping=d.damping_mismatch, bulk_modulus=d.bulk_modulus_mismatch,
                                         leakage=d.leakage_mismatch)

@@ -1,10 +1,10 @@
-"""Sensor models: seeded noise and quantisation of position, velocity and pressure (SPEC §8).
+"""Sensor models: seeded noise and quantisation of position, velocity and pressure (docs/model.md §8).
 
 Measurements are ``y_i = Q_i(x_i + f_si + n_i)``: the true state, the sensor fault, white
 Gaussian noise of standard deviation ``sigma_i`` and a mid-tread quantiser of step ``q_i``.
 The thesis uses ideal sensors (preset ``ideal``); the ``realistic`` preset uses the rig's
 position resolution 0.005 mm (Table 3.1), and for velocity and pressure a 16-bit DAQ over
-+-1 m/s and +-20 MPa with the noise levels of SPEC §8 (0.5 mm/s, 0.01 bar).
++-1 m/s and +-20 MPa with the noise levels of docs/model.md §8 (0.5 mm/s, 0.01 bar).
 """
 
 from __future__ import annotations

@@ -14,8 +14,8 @@ MODEL = ROOT / "docs" / "model.md"
 #: Where the repository's own text lives (generated data and the virtual environment excluded).
 SOURCES = ("ehadata", "tests", "generators", "benchmarks", "analysis", "datasets", "docs")
 SUFFIXES = (".py", ".md", ".toml", ".ipynb")
-#: "SPEC §5.4.8", "SPEC 5.2", "docs/model.md §5.4.8": a section of docs/model.md.
-SECTION_CITE = re.compile(r"(?:\bSPEC|docs/model\.md) ?§? ?(\d+(?:\.\d+)*)")
+#: "docs/model.md §5.4.8", "docs/model.md 5.2": a section of docs/model.md.
+SECTION_CITE = re.compile(r"docs/model\.md ?§? ?(\d+(?:\.\d+)*)")
 TAG_CITE = re.compile(r"\b(DEF|RES)-(\d+)\b")
 
 
@@ -101,21 +101,19 @@ def test_user_documents_cite_nothing_outside_the_repository(name):
     assert not re.search(r"\bissue \d|\bthe issue\b", text, re.I)
 
 
-#: The user's documents and campaign files: they cite docs/model.md, never SPEC.md or a development log.
-USER_TEXT_PREFIXES = ("README.md", "CHANGELOG.md", "docs/", "generators/", "analysis/", "datasets/",
-                      "ehadata/analysis/", "ehadata/commands/", "ehadata/metrics/", "ehadata/dataset/",
-                      "ehadata/learning/", "ehadata/reproduce/", "tests/analysis/")
+#: Every text of the repository cites docs/model.md, never SPEC.md or a development log; the
+#: tests that look for such words hold them as patterns.
+GUARDS = ("tests/test_docs.py", "tests/test_cli_help.py")
 
 
 def test_user_texts_cite_no_spec_and_no_issue():
     offending = {}
-    texts = {p: t for p, t in _repository_texts().items()
-             if p.startswith(USER_TEXT_PREFIXES) and not p.startswith("docs/tools/")}  # tools parse citations
+    texts = {p: t for p, t in _repository_texts().items() if p not in GUARDS}
     for path, text in texts.items():
         hits = re.findall(r"\bSPEC\b", text) + re.findall(r"\bissue \d+|\bthe issue\b", text, re.I)
         if hits:
             offending[path] = hits
-    assert len(texts) > 40 and not offending
+    assert len(texts) > 150 and not offending, offending
 
 
 def _load_system_figure():

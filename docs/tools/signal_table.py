@@ -19,7 +19,7 @@ MODEL_MD = Path(__file__).resolve().parents[1] / "model.md"
 START = "<!-- signal-table:start -->"
 END = "<!-- signal-table:end -->"
 #: A description's reference to a section of this document, however the code spells it.
-_SECTION = re.compile(r"(?:SPEC|docs/model\.md) ?§? ?(?=\d)")
+_SECTION = re.compile(r"docs/model\.md ?§? ?(?=\d)")
 
 
 def _where(names: list[str], families: dict[str, list[str]]) -> str:

@@ -1,6 +1,6 @@
 """Chapter-5 family: BLF command-filtered backstepping + two NDOs + LOE reconfiguration.
 
-SPEC §4.2, §5.2, §5.3; thesis (5.2)-(5.45). Chapter 5 uses ``e = actual - desired`` (5.7)
+docs/model.md §4.2, §5.2, §5.3; thesis (5.2)-(5.45). Chapter 5 uses ``e = actual - desired`` (5.7)
 and the state ``x = [y, y', w_a P_L]`` (5.2): the controller scales the measured load
 pressure by ``w_a = A/m`` on input, so ``x3`` is an acceleration [m/s^2]. The laws use the
 measured velocity ``y[1]`` for ``x2`` (the thesis's laws use x2 directly and do not say
@@ -17,7 +17,7 @@ loop); the classes differ only by their parameter vector:
     (``theta_hat = g3 Phi_hat``, started at ``1/nu_hat``). Gains: the thesis's, except
     ``k3 = 250``, ``L2 = 200``, ``Gamma = 1e-4``, ``T_h = 0.2`` (see below).
     ``reconfiguration = "certainty-equivalence"`` selects ``u = -alpha3/(nu_hat g3)`` instead
-    (with ``nu_hat g3`` also in NDO 2, SPEC DEF-11 made consistent).
+    (with ``nu_hat g3`` also in NDO 2, docs/model.md [DEF-11] made consistent).
 ``ch5-proposed-as-printed``
     The thesis's gains (k3 = 25, L2 = 65, Gamma = 0.5, T_h = 0.05) and its decision (5.43) on
     ``nu_hat = 1/theta_hat`` of (5.33) run from t = 0 (RES-14, RES-20). It false-alarms at
@@ -30,9 +30,9 @@ loop); the classes differ only by their parameter vector:
 
 C1 and C2 take the same k1, k2, k3, L1, L2 as ``ch5-proposed`` (thesis §5.4.1).
 
-Nominal law, per sample (SPEC §4.2.1, thesis numbers):
+Nominal law, per sample (docs/model.md §4.2.1, thesis numbers):
 
-* bounds ``y_u, y_l`` (SPEC §4.2), margins ``k_x = x1d - y_l``, ``k_y = y_u - x1d``;
+* bounds ``y_u, y_l`` (docs/model.md §4.2), margins ``k_x = x1d - y_l``, ``k_y = y_u - x1d``;
 * ``e1 = x1 - x1d``, ``z1 = e1 - v1``; ``k_b = k_y`` if ``z1 >= 0`` else ``k_x`` (RES-10);
   ``phi_1 = 1/(k_b^2 - z1^2)`` with ``|z1|`` clipped at ``0.99 k_b`` and a latched
   violation flag [DEF-10];
@@ -46,12 +46,12 @@ Nominal law, per sample (SPEC §4.2.1, thesis numbers):
 * reconfigured: ``u_a = -z3 Phi^2 alpha3^2 / sqrt(z3^2 Phi^2 alpha3^2 + sigma1^2)`` (5.32),
   ``theta' = Gamma z3 alpha3 - b0 theta``, ``Phi = theta/g3`` (5.33), RES-14.
 
-Every internal ODE is explicit Euler at T_s (SPEC §4). NDO 2 is advanced at the start of a
+Every internal ODE is explicit Euler at T_s (docs/model.md §4). NDO 2 is advanced at the start of a
 sample over the previous one, with the command actually applied there (``u_prev``).
-``default_sample_time_s = 1e-4`` (SPEC §8; the thesis gives none for chapter 5). The
+``default_sample_time_s = 1e-4`` (docs/model.md §8; the thesis gives none for chapter 5). The
 command-filter constant is RES-13's ``o = 0.005 s``.
 
-What was tried to make the printed reconfiguration work (this code, SPEC §4.2 schedule:
+What was tried to make the printed reconfiguration work (this code, docs/model.md §4.2 schedule:
 ``light`` disturbance from 10 s, leakage C_f0 from 20 s, nu = 0.4 from 30 s; numbers are
 RMS tracking errors; :data:`AS_PRINTED_TRIALS` holds them):
 
@@ -63,7 +63,7 @@ RMS tracking errors; :data:`AS_PRINTED_TRIALS` holds them):
 2. The law (5.32)-(5.33) by itself (switch forced at the LOE onset, ``reconfigure_at_s``),
    thesis gains, RMS over [31, 34] s, grid sigma_10 in {0.2, 1e-2, 1e-4, 1e-7} x
    normalised Gamma in {0.5, 1e-3, 1e-5, 1e-7}: sigma_10 makes no difference (the law is a
-   smoothed sliding mode on z3, SPEC §4.2.2). At T_s = 1e-4 s: Gamma = 0.5 -> 9.5 mm
+   smoothed sliding mode on z3, docs/model.md §4.2.2). At T_s = 1e-4 s: Gamma = 0.5 -> 9.5 mm
    (theta_hat -> -1.7e7), 1e-3 -> 9.7 mm, **1e-5 -> 0.61 mm** (theta_hat -> 3.9, i.e. above
    1/nu = 2.5 as the smooth sign needs), 1e-7 -> 11.1 mm (too slow). At T_s = 2e-5 s:
    0.5 -> 1.63 mm, 1e-3 -> 1.15 mm, **1e-5 -> 0.24 mm**, 1e-7 -> 11.2 mm. Nothing diverged.
@@ -71,7 +71,7 @@ RMS tracking errors; :data:`AS_PRINTED_TRIALS` holds them):
 3. The nominal loop (k3 = 25, L2 = 65) is fragile to the input gain: in healthy runs a
    3 % over-estimate of g3 raises the RMS error from 0.73 to 2.7 mm (a 10 Hz oscillation,
    the NDO-2 band, with stick-slip at the Coulomb friction). Without reconfiguration it
-   diverges at 36.4 s under nu = 0.4 (SPEC's finding). With k3 = 250 the same over-estimate
+   diverges at 36.4 s under nu = 0.4 (docs/model.md §4.2.2). With k3 = 250 the same over-estimate
    gives 0.23 -> 0.57 mm. Pairs (k3, L2) tried on the whole schedule with the RLS decision
    and certainty equivalence, RMS over [31,40] s: (25,65) 2.56 mm with the position bound
    violated by 15 mm after the LOE; (25,200) 1.03; (25,400) 0.57; (100,65) 1.33;
@@ -87,7 +87,7 @@ RMS tracking errors; :data:`AS_PRINTED_TRIALS` holds them):
 
 Diagnoser signals (group ``diagnoser``): ``ndo_mismatched_estimate_m_s2`` (phi1_hat),
 ``ndo_matched_estimate_m_s3`` (phi2_hat), ``ndo_bias_residual_m_s3`` (phi2_hat minus its
-mean over the reference window, SPEC §5.2), ``loe_estimate`` (the nu_hat the controller's
+mean over the reference window, docs/model.md §5.2), ``loe_estimate`` (the nu_hat the controller's
 decision uses), ``loe_estimate_adaptive`` (1/theta_hat of (5.33), the thesis's (5.43)
 feature), ``loe_residual`` (1 - nu_hat, RES-20) and ``loe_alarm``.
 """
@@ -169,7 +169,7 @@ L_PHI1, L_PHI2, L_BIAS, L_NU, L_NUA, L_RHO, L_ALARM, L_MODE, L_VIOL, L_Z1, L_Z3,
 
 @nb.njit(cache=True, inline="always")
 def _bounds(t, p):
-    """y_u, y_l and their rates (SPEC §4.2): offset + a cos(w t + phase)."""
+    """y_u, y_l and their rates (docs/model.md §4.2): offset + a cos(w t + phase)."""
     c = math.cos(p[P_YW] * t + p[P_YPH])
     s = math.sin(p[P_YW] * t + p[P_YPH])
     a = p[P_YA]
@@ -233,7 +233,7 @@ def _ch5_kernel(t, y, ref, x_true, u_prev, p, s, log):
     phi1_hat = s[S_CHI1] + l1 * x2 if use_ndo else 0.0            # (5.17), RES-11
     phi2_hat = s[S_CHI2] + l2 * x3 if use_ndo else 0.0            # (5.22)
 
-    # -- time-varying bounds and margins (SPEC §4.2)
+    # -- time-varying bounds and margins (docs/model.md §4.2)
     yu, yl, ydot = _bounds(t, p)
     kx = ref[0] - yl
     ky = yu - ref[0]
@@ -393,7 +393,7 @@ class Ch5Controller(Controller):
         Use NDO 1 and NDO 2 in the law (False for C2).
     bias_reference_start_s, bias_reference_end_s : float
         Window over which the healthy mean of phi2_hat is taken for the bias residual
-        (SPEC §5.2: the last healthy window; the chapter-5 reproduction uses [18, 20) s).
+        (docs/model.md §5.2: the last healthy window; the chapter-5 reproduction uses [18, 20) s).
     """
 
     k1_per_s: float = 50.0

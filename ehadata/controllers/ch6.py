@@ -1,4 +1,4 @@
-"""Chapter-6 family: dynamic surface control + two ESOs + the NUIO bank (SPEC §4.3, §5.4-§5.6).
+"""Chapter-6 family: dynamic surface control + two ESOs + the NUIO bank (docs/model.md §4.3, §5.4-§5.6).
 
 One kernel serves the three controllers of section 6.5; they differ only in which estimates
 enter the law:
@@ -24,7 +24,7 @@ Law, step by step, chapter-6 convention e = actual - desired (6.28), x₃ = P_L 
 
 x₂, x₃ are the measured y₂, y₃ [RES-17, literal]; with ``state_source = "nuio"`` they are
 replaced by NUIO2's x̂₂ and NUIO3's x̂₃ while the velocity / pressure alarms are on (the
-variant hinted at in §6.4). Reconfiguration (6.15), SPEC §5.6: x₁r = y₁ until the position
+variant hinted at in §6.4). Reconfiguration (6.15), docs/model.md §5.6: x₁r = y₁ until the position
 alarm rises, then x̂₁ of NUIO1; latched (the thesis defines no switch-back) unless
 ``latch_reconfiguration = False``. The filters κ are integrated by explicit Euler at T_s.
 
@@ -51,7 +51,7 @@ from ehadata.observers.nuio import (N_NUIO_P, N_NUIO_S, N_NUIO_W, NO_ALARM, NO_X
                                     NuioBank, nuio_bank_initial_state, nuio_bank_lanes)
 from ehadata.result import SignalSpec
 
-#: Default controller sample time of chapter 6 (SPEC §8 recommends 1e-4 s).
+#: Default controller sample time of chapter 6 (docs/model.md §8 recommends 1e-4 s).
 CH6_SAMPLE_TIME_S = 1e-4
 
 # parameter layout: own gains, then the ESO block, then the NUIO block
@@ -145,7 +145,7 @@ def _ch6_lanes(t, y, ref, u_prev, p, s, log, u):
     for l in range(nl):
         first = s[S_N, l] == 0.0
         ts = p[C_TS, l]
-        # reconfiguration (6.15), latched [SPEC §5.6]
+        # reconfiguration (6.15), latched [docs/model.md §5.6]
         alarm1 = log[NO_ALARM, l]
         alarm2 = log[NO_ALARM + 1, l] != 0.0
         alarm3 = log[NO_ALARM + 2, l] != 0.0
@@ -153,7 +153,7 @@ def _ch6_lanes(t, y, ref, u_prev, p, s, log, u):
         latched = 1.0 if alarm1 != 0.0 else reconf
         reconf = (latched if p[C_LATCH, l] != 0.0 else alarm1) if p[C_USE_NUIO, l] != 0.0 else reconf
         s[S_RECONF, l] = reconf
-        # dead reckoning is invalid on a faulty velocity (SPEC §5.4.4)
+        # dead reckoning is invalid on a faulty velocity (docs/model.md §5.4.4)
         use_x1hat = reconf != 0.0 and not (p[C_GATE, l] != 0.0 and alarm2)
         x1r = log[NO_X1, l] if use_x1hat else y[0, l]
         nuio_state = p[C_STATE_NUIO, l] != 0.0                            # RES-17 variant
@@ -215,7 +215,7 @@ class Ch6Controller(Controller):
     eso_bandwidth1_per_s, eso_bandwidth2_per_s : float
         ε₁, ε₂ of (6.17) (thesis: 100, 150).
     nuio_design : {"printed", "decoupled", "mixed"}
-        NUIO gain set (SPEC §5.4.7): Design A (thesis), B (maximal decoupling), or "mixed"
+        NUIO gain set (docs/model.md §5.4.7): Design A (thesis), B (maximal decoupling), or "mixed"
         (B for NUIO1 and NUIO3, A for NUIO2; :data:`ehadata.observers.nuio.NUIO_DESIGNS`).
     position_threshold_m, velocity_threshold_m_s, pressure_threshold_pa : float
         μ₁, μ₂, μ₃ (thesis: 4 mm, 30 mm/s, 1.5 bar).
@@ -226,21 +226,21 @@ class Ch6Controller(Controller):
     isolation_threshold_position, isolation_threshold_velocity, isolation_threshold_pressure : float
         ρ_i on the normalised innovations [DEF-23]. The default 1.0 (innovation of the size of
         the threshold μ) is not calibrated; :func:`ehadata.reproduce.ch6.calibrate_isolation`
-        computes SPEC's rule (1.5 x the healthy maximum of r_i, disturbance-free case-1 run),
+        computes the thesis's rule (1.5 x the healthy maximum of r_i, disturbance-free case-1 run),
         which is what :func:`ehadata.reproduce.ch6.reproduce` uses.
     nuio_substeps : int
         RK4 steps of the NUIO bank per controller sample.
     compensate_position_inputs : bool
         Feed NUIO1 the fault-compensated y₂, y₃ while the velocity / pressure alarms are on
-        (SPEC §5.4.8 (iii)).
+        (docs/model.md §5.4.8 (iii)).
     compensate_velocity_inputs : bool
         Feed NUIO2 the fault-compensated y₃ - f̂_s3 while the pressure alarm is on.
     state_source : {"measured", "nuio"}
         x₂, x₃ in the law: measured [RES-17], or NUIO2/NUIO3 estimates while alarmed.
     latch_reconfiguration : bool
-        Keep x₁r = x̂₁ once the position alarm has risen (SPEC §5.6).
+        Keep x₁r = x̂₁ once the position alarm has risen (docs/model.md §5.6).
     reconfigure_requires_healthy_velocity : bool
-        Use x̂₁ only while the velocity alarm is off (NUIO1 dead-reckons the velocity, SPEC
+        Use x̂₁ only while the velocity alarm is off (NUIO1 dead-reckons the velocity, docs/model.md
         §5.4.4). Off by default: NUIO2 also alarms on a position fault (it differentiates y₁),
         so this gate undoes the reconfiguration in the position-only case.
     valve_gain_pressure : {"measured", "nuio", "zero"}

@@ -2,9 +2,9 @@
 
 The residual is the TDE ``delta_hat(k) = (psi3(k) - psi3(k-1))/T - v_rho(k-1)`` with
 ``v_rho = L3_phi xi + w_a w_b(x3, u) u`` (4.9), ``psi3`` the SOED acceleration estimate
-(4.11)-(4.12) of the measured position and ``x3`` the measured load pressure (SPEC §5.1).
+(4.11)-(4.12) of the measured position and ``x3`` the measured load pressure (docs/model.md §5.1).
 Its score is ``|delta_hat|`` [m/s^3]: the absolute value is needed because the leakage
-term changes sign with ``P_L`` (SPEC §5.1).
+term changes sign with ``P_L`` (docs/model.md §5.1).
 
 * :class:`FdtdeStored` uses the residual the in-loop controller logged
   (``tde_residual_m_s3``), as it is;
@@ -18,7 +18,7 @@ term changes sign with ``P_L`` (SPEC §5.1).
 At a recording interval coarser than the controller's, ``u(k-1)`` stands for the command
 over the whole last interval (the stored command is a sample of the zero-order-held one).
 
-Size estimate (SPEC §5.1, optional [DEF]). The leakage adds
+Size estimate (docs/model.md §5.1, optional [DEF]). The leakage adds
 ``-w_a (4 beta_e/V_c) C_t sqrt|P_L| sgn P_L`` to the lumped disturbance, so once the flag
 has fixed the onset, the coefficient is backed out of the residual as::
 
@@ -59,14 +59,14 @@ RESIDUAL = "tde_residual_m_s3"
 PRESSURE = "measured_load_pressure_pa"
 REPLAY_INPUTS = ("measured_position_m", PRESSURE, "valve_voltage_v")
 LEAKAGE_TRUTH = "truth_leakage_coefficient"
-#: ``|P_L|`` below which ``C_t`` is not backed out of ``delta_hat`` [Pa] (0.05 bar, SPEC §5.1).
+#: ``|P_L|`` below which ``C_t`` is not backed out of ``delta_hat`` [Pa] (0.05 bar, docs/model.md §5.1).
 MIN_ESTIMATION_PRESSURE_PA = 5e3
 
 
 def leakage_coefficient_estimate(residual: np.ndarray, load_pressure_pa: np.ndarray, alarm: np.ndarray,
                                  gain: np.ndarray, *, reference_start_idx: int,
                                  dwell_samples: int) -> np.ndarray:
-    """``C_t_hat`` [m^3/(s sqrt Pa)] from the TDE residual (module docstring, SPEC §5.1).
+    """``C_t_hat`` [m^3/(s sqrt Pa)] from the TDE residual (module docstring, docs/model.md §5.1).
 
     Parameters
     ----------

@@ -18,7 +18,7 @@ signals), at the file's recording interval ``T`` and with any gains:
 * :class:`NdoReplay` (``ndo-replay``) — NDO 2 (5.22) and the RLS LOE estimator of chapter 5
   (:func:`ehadata.observers.ndo.ndo2_step`, :func:`~ehadata.observers.ndo.rls_loe_update`);
   channels the bias residual ``|phi2_hat - mean(phi2_hat over the reference window)|``
-  (SPEC §5.2) and the LOE residual ``1 - nu_hat`` (RES-20, signed: ``nu_hat > 1`` is not a
+  (docs/model.md §5.2) and the LOE residual ``1 - nu_hat`` (RES-20, signed: ``nu_hat > 1`` is not a
   fault), each divided by its healthy level learned by :meth:`fit` (a high quantile of the
   channel's absolute value).
 
@@ -192,7 +192,7 @@ class NuioReplay(Diagnoser):
     substeps : int, optional
         RK4 steps per replay step; default in-loop, else 1.
     compensate_position_inputs : bool, optional
-        SPEC §5.4.8 (iii); default in-loop, else False.
+        docs/model.md §5.4.8 (iii); default in-loop, else False.
     max_step_s : float, optional
         Longest replay step [s] (module docstring); default ``2 / max |lambda|`` of the
         bank's poles (about 1 ms with the printed gains).
@@ -479,7 +479,7 @@ class NdoReplay(_HealthyScaled):
     """Chapter-5 NDO 2 bias residual and RLS LOE residual recomputed offline.
 
     Channels: ``bias`` = ``|phi2_hat - mean(phi2_hat)|`` with the mean over the reference
-    window ``[t0, t1)`` (0 before ``t1``, SPEC §5.2), and ``loe`` = ``1 - nu_hat`` (RES-20),
+    window ``[t0, t1)`` (0 before ``t1``, docs/model.md §5.2), and ``loe`` = ``1 - nu_hat`` (RES-20),
     each divided by its healthy level learned by :meth:`fit`.
 
     Parameters

@@ -1,4 +1,4 @@
-"""The two extended state observers of chapter 6 (6.16)-(6.17), SPEC §4.3, §5.5.
+"""The two extended state observers of chapter 6 (6.16)-(6.17), docs/model.md §4.3, §5.5.
 
 ESO 1 estimates the mismatched (mechanical) lumped disturbance φ₁ on the velocity channel,
 ESO 2 the matched (flow) disturbance φ₂ on the pressure channel, each by extending the
@@ -8,14 +8,14 @@ channel with the disturbance as a state (6.16)::
     dx̂₃/dt = f₃(y₂, y₃) + w_b(y₃, u)u + φ̂₂ + r₃ε₂(y₃ - x̂₃),   dφ̂₂/dt = r₄ε₂²(y₃ - x̂₃)
 
 with f₂ = -(B/m)x₂, f₃ = -p_c x₃ - p_b x₂ and w_b = p_a √(P_s - x₃ sgn u) (6.1), evaluated
-on the *measured* velocity y₂ and pressure y₃ (SPEC §4.3). With r₁ = r₃ = 2, r₂ = r₄ = 1
+on the *measured* velocity y₂ and pressure y₃ (docs/model.md §4.3). With r₁ = r₃ = 2, r₂ = r₄ = 1
 the error polynomials are (s + ε_i)²; the thesis uses ε₁ = 100, ε₂ = 150 s⁻¹ (§6.5.1).
 Everything is SI: x̂₂ in m/s, φ̂₁ in m/s², x̂₃ in Pa, φ̂₂ in Pa/s.
 
-A velocity or pressure sensor fault is absorbed into the estimates (SPEC §5.5):
+A velocity or pressure sensor fault is absorbed into the estimates (docs/model.md §5.5):
 φ̂₁ ≈ φ₁ + (B/m) f_s2 + ḟ_s2 - w_a f_s3 and φ̂₂ picks up the pressure-channel image of both.
 
-Discretisation: explicit Euler at the controller sample time T_s (poles ≤ 150 s⁻¹, SPEC §8),
+Discretisation: explicit Euler at the controller sample time T_s (poles ≤ 150 s⁻¹, docs/model.md §8),
 using the measurement of the new sample and the command applied over the elapsed
 sample::
 
@@ -100,7 +100,7 @@ def eso_parameters(gains: EsoGains, nominal: PlantParameters, sample_time_s: flo
 
 
 def eso_initial_state(y0: np.ndarray) -> np.ndarray:
-    """ESO state at t = 0: x̂₂ = y₂(0), x̂₃ = y₃(0), φ̂₁ = φ̂₂ = 0 (SPEC §4.3).
+    """ESO state at t = 0: x̂₂ = y₂(0), x̂₃ = y₃(0), φ̂₁ = φ̂₂ = 0 (docs/model.md §4.3).
 
     Parameters
     ----------
@@ -176,7 +176,7 @@ def eso_lanes(p, po, s, so, y, u_prev, x3_wb, advance):
 def eso_update(p, s, y, u_prev):
     """Advance both ESOs by one sample in place (6.17), explicit Euler, with w_b(y₃, u).
 
-    Same as :func:`eso_update_wb` with ``x3_wb = y[2]`` (the literal, SPEC §4.3).
+    Same as :func:`eso_update_wb` with ``x3_wb = y[2]`` (the literal, docs/model.md §4.3).
     """
     eso_update_wb(p, s, y, u_prev, y[2])
 

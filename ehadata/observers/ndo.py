@@ -6,7 +6,7 @@ in-loop controllers of :mod:`ehadata.controllers.ch5` and by offline replays on 
 measurements and commands (:func:`replay`), so that a dataset's diagnoser signals can be
 recomputed, or recomputed with other gains, without re-simulating.
 
-Symbols (SPEC §1.1, §4.2.1):
+Symbols (docs/model.md §1.1, §4.2.1):
 
 * ``f2 = -(B/m) x2``; ``phi3 = -p_c x3 - w_a p_b x2``;
   ``g3(x3, u) = w_a p_a sqrt(P_s - P_L sgn u)`` [m s^-3 V^-1];
@@ -17,7 +17,7 @@ Symbols (SPEC §1.1, §4.2.1):
   effectiveness the model assumes (1 in the thesis).
 
 The ``z2``, ``z3`` inputs are the controller's compensated tracking errors (the proof's
-cross-term cancellation, SPEC §4.2.1 step 6); an offline replay that has no controller
+cross-term cancellation, docs/model.md §4.2.1 step 6); an offline replay that has no controller
 states passes 0, which turns both into plain first-order disturbance observers
 (``phi_hat' = L (phi - phi_hat)``).
 
@@ -82,7 +82,7 @@ def ndo2_step(chi2, x2, x3, z3, g3u, w_a, p_b, p_c, l2, ts):
         Modelled input term ``nu_m g3(x3, u) u`` over the step, with ``u`` the command
         actually applied [m/s^3].
     w_a, p_b, p_c, l2, ts : float
-        Nominal model constants (SPEC §1.3), observer gain ``L2`` [1/s], step [s].
+        Nominal model constants (docs/model.md §1.3), observer gain ``L2`` [1/s], step [s].
     """
     phi3 = -p_c * x3 - w_a * p_b * x2
     return chi2 + ts * (-l2 * chi2 + z3 - l2 * (phi3 + g3u + l2 * x3))
@@ -138,7 +138,7 @@ def rls_loe_update(stats, x3_prev, x3, phi3_prev, phi3, g3u_prev, ts, forgetting
     collects the slowly varying matched disturbance and bias (phi_2 of (5.2)). The pair
     ``(nu, c)`` is fitted by exponentially forgotten least squares on the regressor
     ``[g3 u, 1]``; unlike (5.33) it does not depend on the control law, so it is the same
-    before and after reconfiguration. This is the windowed regression of SPEC §5.3.3 with
+    before and after reconfiguration. This is the windowed regression of docs/model.md §5.3.3 with
     an exponential window (time constant ``T_s / (1 - forgetting)``) and the leakage
     regressor folded into ``c``.
 

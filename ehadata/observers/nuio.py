@@ -6,7 +6,7 @@ augmented system (6.3) under the assumption that only sensor i is faulty::
     ψ̇_i = H_i g(ξ̂_i, u) + K_i (y - S_i ξ̂_i),   ξ̂_i = ψ_i + R_i y,   H_i = I₄ - R_i S_i   (6.5)
     g(ξ, u) = A_g ξ + e₃ w_b'(ξ₃, u) u,   S_i = [I₃ | d_i]                          (6.3), [RES-21]
 
-It runs in the scaled coordinates of SPEC §5.4.5 [RES-22] (mm, mm/s, bar; f_si in the unit
+It runs in the scaled coordinates of docs/model.md §5.4.5 [RES-22] (mm, mm/s, bar; f_si in the unit
 of its sensor) with the gain sets of :mod:`ehadata.observers.nuio_gains`: ``"printed"``
 (Design A, the thesis's H and K with R = R₁) or ``"decoupled"`` (Design B, maximal
 decoupling). Inputs and outputs of the public functions are SI; the conversion layer is
@@ -18,12 +18,12 @@ Because ξ̂ = ψ + R y, the observer is rewritten once per sample with y held::
     B = H A_g R + K (I₃ - S R),   h₃ = H e₃
 
 and integrated by RK4 with ``substeps`` steps per controller sample (poles up to
-≈ 1.9e3 s⁻¹, SPEC §8), with the measurement of the new sample and the command applied over
+≈ 1.9e3 s⁻¹, docs/model.md §8), with the measurement of the new sample and the command applied over
 the elapsed sample held (the same convention as :mod:`ehadata.observers.eso`)::
 
     ψ(k) = RK4(ψ(k-1); y(k), u(k-1)),     ξ̂(k) = ψ(k) + R y(k)
 
-Decision (SPEC §5.4.9, [DEF-22], [RES-23]): alarm_i rises when |f̂_si| > μ_i has held for the
+Decision (docs/model.md §5.4.9, [DEF-22], [RES-23]): alarm_i rises when |f̂_si| > μ_i has held for the
 dwell and falls when |f̂_si| < ``release_fraction`` μ_i has held for the dwell.
 
 Isolation [DEF-23]: r_i = ‖W_y (y - S_i ξ̂_i)‖ with W_y = diag(1/μ) is NUIO_i's innovation.
@@ -31,7 +31,7 @@ The isolated class is 0 with no alarm; i (1, 2, 3) if exactly one alarmed NUIO h
 r_i < ρ_i and every other alarmed NUIO j has r_j ≥ ρ_j; otherwise
 :data:`ISOLATED_UNISOLABLE` (4, "multiple or unisolable").
 
-Optional input compensation (SPEC §5.4.8 (iii)): with ``compensate_position_inputs``,
+Optional input compensation (docs/model.md §5.4.8 (iii)): with ``compensate_position_inputs``,
 NUIO1 is fed y₂ - f̂_s2 and y₃ - f̂_s3 while the velocity and pressure alarms are on, so
 that its dead-reckoned position does not integrate a velocity-sensor fault; with
 ``compensate_velocity_inputs`` NUIO2 is fed y₃ - f̂_s3 while the pressure alarm is on. The
@@ -99,7 +99,7 @@ ISOLATED_NONE, ISOLATED_UNISOLABLE = 0, 4
 THESIS_THRESHOLDS_SI = (4e-3, 30e-3, 1.5e5)
 
 #: Gain sets: Design A, Design B, and "mixed" (B for NUIO1 and NUIO3, A for NUIO2): the
-#: per-sensor choice with the smallest healthy |f̂_si| under the ``ch6`` friction (SPEC §5.4.8).
+#: per-sensor choice with the smallest healthy |f̂_si| under the ``ch6`` friction (docs/model.md §5.4.8).
 NUIO_DESIGNS = ("printed", "decoupled", "mixed")
 
 _SCALE = np.array(STATE_SCALE)          # SI -> scaled, per sensor channel
@@ -107,7 +107,7 @@ _SCALE = np.array(STATE_SCALE)          # SI -> scaled, per sensor channel
 
 @dataclass(frozen=True, kw_only=True)
 class NuioBank:
-    """Configuration of the NUIO bank (gains, decision and isolation), SPEC §5.4.7-§5.4.9.
+    """Configuration of the NUIO bank (gains, decision and isolation), docs/model.md §5.4.7-§5.4.9.
 
     Attributes
     ----------
@@ -130,7 +130,7 @@ class NuioBank:
         RK4 steps per controller sample.
     compensate_position_inputs : bool
         Feed NUIO1 with fault-compensated velocity and pressure while their alarms are on
-        (SPEC §5.4.8 (iii)).
+        (docs/model.md §5.4.8 (iii)).
     compensate_velocity_inputs : bool
         Feed NUIO2 with the fault-compensated pressure y₃ - f̂_s3 while the pressure alarm is on
         (evaluated after NUIO3, before NUIO1, so that the chain NUIO3 -> NUIO2 -> NUIO1 is acyclic).
@@ -215,7 +215,7 @@ class NuioBank:
 
 
 def nuio_bank_initial_state(params: np.ndarray, y0: np.ndarray) -> np.ndarray:
-    """Bank state at t = 0, assuming healthy sensors: ξ̂_i(0) = [y(0); 0] (SPEC §5.4.2).
+    """Bank state at t = 0, assuming healthy sensors: ξ̂_i(0) = [y(0); 0] (docs/model.md §5.4.2).
 
     Parameters
     ----------
@@ -384,7 +384,7 @@ def _bank_lanes(p, po, s, so, y, u_prev, advance, out, oo, w, c, m):
         w[NW_HH, l] = 0.5 * h
         w[NW_W6, l] = h / 6.0
     # NUIO 3, then 2, then 1: with input compensation a later NUIO uses the earlier estimates;
-    # NP_COMP bit 0: NUIO1 inputs, bit 1: NUIO2 input (SPEC §5.4.8 (iii))
+    # NP_COMP bit 0: NUIO1 inputs, bit 1: NUIO2 input (docs/model.md §5.4.8 (iii))
     _observer_lanes(p, po + NP_OBS + 2 * OBS_WIDTH, c, m, n_sub, 2, w, NW_Y, NW_Y + 1, NW_Y + 2)
     for l in range(m):
         comp = int(w[NW_P + NP_COMP, l])

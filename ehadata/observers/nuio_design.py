@@ -1,8 +1,8 @@
-"""LMI design and verification of NUIO gains (SPEC §5.4.3–§5.4.6, thesis (6.8)–(6.14)).
+"""LMI design and verification of NUIO gains (docs/model.md §5.4.3–§5.4.6, thesis (6.8)–(6.14)).
 
 The thesis's condition (6.12) is infeasible for every sensor (:func:`thesis_lmi_is_feasible`,
-SPEC §5.4.6): S_i has a null vector n_i, and n_iᵀΠn_i = -σ(‖HᵀPn_i‖² + ‖n_i‖²) < 0. The
-design here uses the convex reformulation of SPEC §5.4.6 instead. Split
+docs/model.md §5.4.6): S_i has a null vector n_i, and n_iᵀΠn_i = -σ(‖HᵀPn_i‖² + ‖n_i‖²) < 0. The
+design here uses the convex reformulation of docs/model.md §5.4.6 instead. Split
 g = A_g ξ + e₃ w_b(x₃, u) u; by the mean-value theorem the error dynamics (6.9) are
 
     ξ̃̇ = (H(A_g + γ(t) e₃e₃ᵀ) - K S) ξ̃,     γ(t) ∈ [-σ_n, 0].
@@ -13,8 +13,8 @@ With V = ξ̃ᵀPξ̃ (6.13), W = P K, Z = P Y and M = P H = P(I - R₁S) - Z R�
 * form A (Lipschitz): [[He(M A_g - W S) + 2aP + σ_n e₃e₃ᵀ, M e₃], [(M e₃)ᵀ, -σ_n⁻¹]] ≺ 0,
 
 each with P ≻ I and the gain bounds [[tI, W], [Wᵀ, tI]] ⪰ 0, [[tI, Z], [Zᵀ, tI]] ⪰ 0,
-minimising t. Form A departs from SPEC §5.4.6, which bounds the valve term by σ_n‖ξ̃‖
-(blocks σ_n I and M): the term is e₃γx̃₃, so |Δg| ≤ σ_n|x̃₃| holds and the SPEC version
+minimising t. Form A departs from docs/model.md §5.4.6, which bounds the valve term by σ_n‖ξ̃‖
+(blocks σ_n I and M): the term is e₃γx̃₃, so |Δg| ≤ σ_n|x̃₃| holds and that version
 only adds conservatism (it is infeasible for NUIO2 with {φ₂, θ₂} at a = 20 s⁻¹, where the
 valve term is decoupled altogether). When H e₃ = 0 for every Y (φ₂ decoupled) both forms
 reduce to the single Lyapunov inequality at γ = 0.
@@ -49,7 +49,7 @@ from ehadata.params import PlantParameters
 #: Points of the γ grid over [-σ_n, 0] used by :func:`verify_gains` (both vertices included).
 GAMMA_GRID_POINTS = 9
 
-#: Margin ε of the strict LMIs, X ≺ -ε I (SPEC §5.4.6).
+#: Margin ε of the strict LMIs, X ≺ -ε I (docs/model.md §5.4.6).
 LMI_MARGIN = 1e-6
 
 #: Relative tolerance on the decay rate: verified if max Re λ ≤ -a (1 - DECAY_RTOL) + round-off.
@@ -139,7 +139,7 @@ def verify_gains(gains: NuioGains, model: ScaledModel,
 
 def invariant_zeros(model: ScaledModel, E: np.ndarray,
                     gamma: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
-    """Invariant zeros of (A_g + γe₃e₃ᵀ, E, S) and their state directions (SPEC §5.4.4).
+    """Invariant zeros of (A_g + γe₃e₃ᵀ, E, S) and their state directions (docs/model.md §5.4.4).
 
     With rank(S E) = rank(E), the zeros are the modes of the NUIO error dynamics that no
     choice of K and Y moves: the unobservable eigenvalues of
@@ -182,7 +182,7 @@ def invariant_zeros(model: ScaledModel, E: np.ndarray,
 
 
 def output_null_vector(sensor: str) -> np.ndarray:
-    """Null vector n_i = [d_i; -1] of S_i = [I₃ | d_i], S_i n_i = 0 (SPEC §5.4.6)."""
+    """Null vector n_i = [d_i; -1] of S_i = [I₃ | d_i], S_i n_i = 0 (docs/model.md §5.4.6)."""
     return np.append(np.eye(3)[sensor_index(sensor) - 1], -1.0)
 
 
@@ -305,10 +305,10 @@ def _format_zero(z: complex) -> str:
 def design_nuio(sensor: str, decay_rate: float, *, decoupled: str | Iterable[str] | None = None,
                 form: str = "B", u_max_v: float = 1.0, p_max_pa: float = 10e6,
                 solver: str | None = None, plant: PlantParameters | None = None) -> NuioGains:
-    """Design NUIO_i gains H, K, R with decay rate a by the convex LMI of SPEC §5.4.6.
+    """Design NUIO_i gains H, K, R with decay rate a by the convex LMI of docs/model.md §5.4.6.
 
-    Steps: check rank(S E) = rank(E) (SPEC §5.4.3); check the invariant zeros of
-    (A_g + γe₃e₃ᵀ, E, S) at both vertices of γ, which no gain can move (SPEC §5.4.4); solve
+    Steps: check rank(S E) = rank(E) (docs/model.md §5.4.3); check the invariant zeros of
+    (A_g + γe₃e₃ᵀ, E, S) at both vertices of γ, which no gain can move (docs/model.md §5.4.4); solve
     form A or B; recover K = P⁻¹W, Y = P⁻¹Z, R = R₁ + Y R₂ (6.10), H = I - R S; verify with
     :func:`verify_gains`. A solver status "optimal_inaccurate" is accepted only if the
     verification passes, and is reported so in ``solver_status``.
@@ -391,7 +391,7 @@ def design_nuio(sensor: str, decay_rate: float, *, decoupled: str | Iterable[str
         raise ConfigError(
             f"decay_rate must be {allowed} for sensor {sensor!r} with decoupled "
             f"{','.join(names)}: (A_g, E, S) has an invariant zero at s = {_format_zero(z)} "
-            f"(state direction {direction}) that no gain K, Y can move (SPEC §5.4.4); "
+            f"(state direction {direction}) that no gain K, Y can move (docs/model.md §5.4.4); "
             f"got {decay_rate!r}")
 
     cp = _import_cvxpy()

@@ -2,11 +2,11 @@
 
 One nonlinear unknown-input observer (NUIO) per sensor i estimates the augmented state
 ξ_i = [x₁, x₂, x₃, f_si] of (6.3), f_si being the additive fault of sensor i (6.2). The bank
-runs in the scaled coordinates of SPEC §5.4.5 [RES-22]: x₁ in mm, x₂ in mm/s, x₃ in bar and
+runs in the scaled coordinates of docs/model.md §5.4.5 [RES-22]: x₁ in mm, x₂ in mm/s, x₃ in bar and
 f_si in the unit of its sensor. In these units the thesis's printed gains are meaningful and
 well conditioned; in SI they are not.
 
-Linear part and output map (SPEC §5.4.1, §5.4.5)::
+Linear part and output map (docs/model.md §5.4.1, §5.4.5)::
 
     ξ̇ = A_g ξ + e₃ w_b'(x₃, u) u + E χ,     y = S ξ,     S = [I₃ | d_i]      (6.3), [RES-21]
     A_g = blkdiag(A₃, d_s),  A₃ = [[0, 1, 0], [0, -B/m, w_a'], [0, -p_b', -p_c]]
@@ -15,7 +15,7 @@ Observer (6.5)::
 
     ψ̇ = H (A_g ξ̂ + e₃ w_b'(ξ̂₃, u) u) + K (y - S ξ̂),    ξ̂ = ψ + R y,    H = I₄ - R S
 
-Two gain sets are shipped (SPEC §5.4.7): ``"printed"`` (the thesis's H and K of §6.5.1 with
+Two gain sets are shipped (docs/model.md §5.4.7): ``"printed"`` (the thesis's H and K of §6.5.1 with
 the R that makes them consistent) and ``"decoupled"`` (maximal decoupling, designed with the
 convex LMI of :mod:`ehadata.observers.nuio_design`). Neither needs cvxpy at run time.
 """
@@ -43,7 +43,7 @@ UNKNOWN_INPUT_ROWS = MappingProxyType({"phi1": 1, "phi2": 2, "theta": 3})
 #: is always decoupled: without it f̂_si cannot follow an arbitrary fault.
 DECOUPLING_SETS = (("theta",), ("phi1", "theta"), ("phi2", "theta"), ("phi1", "phi2", "theta"))
 
-#: Largest set satisfying rank(S_i E) = rank(E) for each sensor (SPEC §5.4.3, §5.4.7).
+#: Largest set satisfying rank(S_i E) = rank(E) for each sensor (docs/model.md §5.4.3, §5.4.7).
 MAXIMAL_DECOUPLING = MappingProxyType({
     "position": ("phi1", "phi2", "theta"),
     "velocity": ("phi2", "theta"),
@@ -110,7 +110,7 @@ def decoupling_matrix(names: Iterable[str]) -> np.ndarray:
     """Unknown-input distribution E of (6.3) for a decoupled set, shape (4, k).
 
     Column j is the unit vector of the state driven by input ``names[j]``: φ₁ -> x₂,
-    φ₂ -> x₃, θ -> f_s (SPEC §5.4.1).
+    φ₂ -> x₃, θ -> f_s (docs/model.md §5.4.1).
     """
     canonical = decoupling_names(tuple(names))
     return np.eye(4)[:, [UNKNOWN_INPUT_ROWS[name] for name in canonical]]
@@ -125,7 +125,7 @@ def decoupling_projectors(S: np.ndarray, E: np.ndarray) -> tuple[np.ndarray, np.
     """R₁ and R₂ of (6.10)–(6.11).
 
     ``R₁ = E[(SE)ᵀSE]⁻¹(SE)ᵀ`` and ``R₂ = I₃ - SE[(SE)ᵀSE]⁻¹(SE)ᵀ``; every R = R₁ + Y R₂
-    satisfies (I - R S) E = 0 (6.8). Requires rank(S E) = rank(E) = k (SPEC §5.4.3).
+    satisfies (I - R S) E = 0 (6.8). Requires rank(S E) = rank(E) = k (docs/model.md §5.4.3).
 
     Returns
     -------
@@ -154,7 +154,7 @@ class ScaledModel:
         E of every decouplable input set (:data:`E_SETS`).
     sigma_n : float
         σ_n = p_a u_max / (2√(P_s - P_max)), s⁻¹: the bound |∂(w_b u)/∂x₃| over
-        |u| ≤ u_max, |x₃| ≤ P_max (SPEC §5.4.6). Dimensionless ratio of rates, hence the
+        |u| ≤ u_max, |x₃| ≤ P_max (docs/model.md §5.4.6). Dimensionless ratio of rates, hence the
         same in SI and in scaled units.
     input_gain_per_sqrt_pa : float
         1e-5 p_a, bar s⁻¹ V⁻¹ Pa⁻¹ᐟ²: w_b'(x₃, u) = input_gain_per_sqrt_pa ·
@@ -172,7 +172,7 @@ class ScaledModel:
     supply_pressure_pa: float
 
     def input_term(self, x3_bar: np.ndarray | float, u_v: np.ndarray | float) -> np.ndarray:
-        """Valve term w_b'(x₃, u)·u of row 3 of g, bar/s (3.6), SPEC §5.4.5.
+        """Valve term w_b'(x₃, u)·u of row 3 of g, bar/s (3.6), docs/model.md §5.4.5.
 
         ``w_b' = 1e-5 p_a √max(P_s - 1e5 x₃ sgn u, 0)``; arrays broadcast.
         """
@@ -184,7 +184,7 @@ class ScaledModel:
 def scaled_model(plant: PlantParameters | None = None, *, sensor: str, u_max_v: float = 1.0,
                  p_max_pa: float = 10e6,
                  fault_rate_per_s: float = FAULT_RATE_PER_S) -> ScaledModel:
-    """Build the scaled-coordinate linear model of NUIO_i (SPEC §5.4.5, §5.4.6).
+    """Build the scaled-coordinate linear model of NUIO_i (docs/model.md §5.4.5, §5.4.6).
 
     Parameters
     ----------
@@ -229,7 +229,7 @@ def scaled_model(plant: PlantParameters | None = None, *, sensor: str, u_max_v: 
         A_g=_frozen(A_g),
         S=_frozen(S),
         E_sets=E_SETS,
-        sigma_n=p_a * u_max_v / (2.0 * math.sqrt(p_s - p_max_pa)),   # SPEC §5.4.6
+        sigma_n=p_a * u_max_v / (2.0 * math.sqrt(p_s - p_max_pa)),   # docs/model.md §5.4.6
         input_gain_per_sqrt_pa=STATE_SCALE[2] * p_a,
         supply_pressure_pa=p_s,
     )
@@ -306,7 +306,7 @@ class NuioGains:
     def error_matrix(self, model: ScaledModel, gamma: float = 0.0) -> np.ndarray:
         """Error-dynamics matrix H(A_g + γ e₃e₃ᵀ) - K S of (6.9), shape (4, 4).
 
-        γ ∈ [-σ_n, 0] is the mean-value slope of the valve term in x₃ (SPEC §5.4.6).
+        γ ∈ [-σ_n, 0] is the mean-value slope of the valve term in x₃ (docs/model.md §5.4.6).
         """
         A = np.array(model.A_g)
         A[2, 2] += gamma
@@ -325,10 +325,10 @@ _PRINTED_K = {
     "pressure": [[300, -0.005, 0], [0, 300, 0], [0, 0.015, 0], [777, 0.015, 1.99]],
 }
 #: Slowest printed pole: the fault-estimate pole -1.99 s⁻¹, and the invariant zero at 0 of
-#: the position NUIO (SPEC §5.4.4).
+#: the position NUIO (docs/model.md §5.4.4).
 _PRINTED_DECAY = {"position": 0.0, "velocity": 1.99, "pressure": 1.99}
 
-# Design B (SPEC §5.4.7): R = R₁ + Y R₂ and K from LMI form B at a = 20 s⁻¹, produced by
+# Design B (docs/model.md §5.4.7): R = R₁ + Y R₂ and K from LMI form B at a = 20 s⁻¹, produced by
 # ``ehadata design-nuio --sensor velocity|pressure --decay-rate 20`` (cvxpy 1.9.3, Clarabel,
 # status "optimal"), rounded to 10 significant digits. Only the first column of R is
 # designed (R₂ = e₁e₁ᵀ for both); the others are those of R₁.
@@ -373,14 +373,14 @@ def _gains(sensor: str, H: np.ndarray, K: np.ndarray, R: np.ndarray, E_names: tu
 
 
 def default_gains(design: str = "printed") -> dict[str, NuioGains]:
-    """Shipped gain sets of the NUIO bank (SPEC §5.4.7), keyed by sensor name.
+    """Shipped gain sets of the NUIO bank (docs/model.md §5.4.7), keyed by sensor name.
 
     Parameters
     ----------
     design : {"printed", "decoupled"}
         ``"printed"`` (Design A): E_i = e₄ (θ_si only), R_i = R₁ = e₄d_iᵀ (Y = 0), H_i and
         K_i as printed in §6.5.1; eigenvalues {-1.99, 0, -830 ± 1667j},
-        {-1.99, -300, -680 ± 1621j}, {-1.99, -300, -700 ± 1695j} (SPEC §5.4.5). The
+        {-1.99, -300, -680 ± 1621j}, {-1.99, -300, -700 ± 1695j} (docs/model.md §5.4.5). The
         thesis's printed R_i is *not* used: it contradicts H_i = I - R_i S_i.
         ``"decoupled"`` (Design B): the maximal decoupling sets E₁ = {φ₁, φ₂, θ₁} with
         K = 0 (dead reckoning, a = 0), E₂ = {φ₂, θ₂} and E₃ = {φ₁, θ₃} from LMI form B at
