@@ -138,20 +138,19 @@ def _html_table(header, rows, left: int = 1) -> str:
 
 
 def _roc_figure(cname: str, diagnosers: dict) -> str | None:
-    from ehadata.analysis.plots import _ax, png_base64
+    from ehadata.analysis.plots import figure_axes, line_style, png_base64
 
     curves = {d: c["plots"]["roc"] for d, c in diagnosers.items() if c["status"] == OK and c["plots"]["roc"]}
     if not curves:
         return None
-    fig, ax = _ax(None)
-    for d, r in curves.items():
-        ax.step(r["fpr"], r["tpr"], where="post", label=f"{d} (AUC {_f(r['auc'])})")
+    fig, ax = figure_axes()
+    for i, (d, r) in enumerate(curves.items()):
+        ax.step(r["fpr"], r["tpr"], where="post", label=f"{d} (AUC {_f(r['auc'])})", **line_style(i))
     ax.plot([0, 1], [0, 1], ":", color="grey")
-    ax.set_xlabel("false positive rate (healthy runs)")
-    ax.set_ylabel("true positive rate (faulty runs)")
+    ax.set_xlabel("false positive rate [fraction of healthy runs]")
+    ax.set_ylabel("true positive rate [fraction of faulty runs]")
     ax.set_title(f"{cname}: per-run ROC")
     ax.legend(fontsize=6, loc="lower right")
-    fig.tight_layout()
     return png_base64(fig)
 
 

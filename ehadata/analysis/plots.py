@@ -31,7 +31,8 @@ def line_style(i: int) -> dict:
     return {"color": f"C{i % 10}", "ls": LINE_STYLES[i % len(LINE_STYLES)]}
 
 
-def _axes(ax, figsize=(6.4, 4.0)):
+def figure_axes(ax=None, figsize=(6.4, 4.0)):
+    """``(figure, axes)``: ``ax`` and its figure, or a new pyplot-free figure with one axes."""
     if ax is None:
         fig = Figure(figsize=figsize, dpi=90, layout="constrained")
         ax = fig.add_subplot()
@@ -51,7 +52,7 @@ def plot_roc(curves: dict, *, ax=None, title: str = "ROC", per: str = "run", con
         curve's ``n_positive`` items (:func:`~ehadata.metrics.wilson_interval`); None: no bands.
         The false positive rate has an interval of the same kind over ``n_negative``.
     """
-    fig, ax = _axes(ax)
+    fig, ax = figure_axes(ax)
     for i, (name, c) in enumerate(curves.items()):
         style = line_style(i)
         width = max(2.4 - 0.4 * i, 0.9)  # earlier curves wider, so that a curve on top of another shows
@@ -102,7 +103,7 @@ def plot_scores(time_s, scores, threshold, onset_s, fault_class, *, run_index=No
         linear part is [-1, 1]; probabilities and anomaly scores as they are. A residual with a
         threshold that is not positive is drawn as it is.
     """
-    fig, ax = _axes(ax, figsize=(7.6, 4.0))
+    fig, ax = figure_axes(ax, figsize=(7.6, 4.0))
     scores = np.asarray(scores, dtype=np.float64)
     run_index = np.arange(scores.shape[0]) if run_index is None else np.asarray(run_index)
     relative = score_kind in ("residual", "signed-residual") and np.isfinite(threshold) and threshold > 0
@@ -138,7 +139,7 @@ def plot_scores(time_s, scores, threshold, onset_s, fault_class, *, run_index=No
 
 def plot_delays(delays: dict, *, ax=None, title: str = "detection delay of the detected held-out runs"):
     """Box plot of detection delays ``{name: array}``; a name without a detection is listed as such."""
-    fig, ax = _axes(ax)
+    fig, ax = figure_axes(ax)
     names = list(delays)
     data = [np.asarray(delays[n], dtype=np.float64) for n in names]
     data = [d[np.isfinite(d)] for d in data]
