@@ -4,10 +4,15 @@ from __future__ import annotations
 
 import argparse
 
+from ehadata.commands import help_layout
+
+#: :data:`ehadata.analysis.benchmark.RUNS_PER_CLASS_RANGE`, for the help text: ``--help`` must not
+#: import the analysis (it imports the diagnosers); a test keeps the two equal.
+RUNS_PER_CLASS_RANGE = (2, 1000)
+
 
 def add_parser(subparsers) -> None:
     """Register ``benchmark``."""
-    from ehadata.analysis.benchmark import RUNS_PER_CLASS_RANGE
     from ehadata.execution import available_cpus
 
     low, high = RUNS_PER_CLASS_RANGE
@@ -21,7 +26,9 @@ def add_parser(subparsers) -> None:
                     "(the table, ROC, delay distributions, confusion matrices). A diagnoser that does not "
                     "apply to a campaign or fails on it is in the table with the reason. Progress goes to "
                     "stderr; an interrupted benchmark is finished with --resume, which reuses finished "
-                    "datasets and evaluations and writes the same files.")
+                    "datasets and evaluations and writes the same files.",
+        **help_layout("ehadata benchmark generators/suite.toml -o results --runs-per-class 8 --workers 2",
+                      "ehadata benchmark generators/suite.toml -o results --resume"))
     p.add_argument("suite", metavar="SUITE", help="suite file (e.g. generators/suite.toml)")
     p.add_argument("-o", "--output", metavar="DIR", required=True, help="output directory")
     p.add_argument("--runs-per-class", type=int, metavar="N", default=None,

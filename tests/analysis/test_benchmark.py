@@ -173,3 +173,10 @@ def test_unknown_diagnoser_is_refused_before_any_work(suite, tmp_path, capsys):
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "--diagnosers must be names from" in err[0] and "'kalman'" in err[0]
     assert not (tmp_path / "x").exists()
+
+
+def test_the_help_states_the_range_the_benchmark_checks():
+    from ehadata.analysis.benchmark import RUNS_PER_CLASS_RANGE
+    from ehadata.commands import benchmark as command
+
+    assert command.RUNS_PER_CLASS_RANGE == RUNS_PER_CLASS_RANGE
