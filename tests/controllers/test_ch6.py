@@ -206,10 +206,20 @@ def test_designed_observer_converges(stored_run):
     g = design_nuio("velocity", 20.0)
     bank = NuioBank(design="printed", gains={"velocity": g})
     out = nuio_bank_replay(bank.parameters(PlantParameters(), sc.sample_time_s), y, u)
+    truth = res["truth_velocity_sensor_fault_m_s"][0]
     k = res.time_s >= 6.0
-    err = np.abs(out[k, NO_FHAT + 1] - res["truth_velocity_sensor_fault_m_s"][0][k])
+    err = np.abs(out[k, NO_FHAT + 1] - truth[k])
     assert err.max() < 0.5e-3                  # 0.5 mm/s on a 66 mm/s fault
     assert default_gains("decoupled")["velocity"].decay_rate == 20.0
+    # started cold in the middle of the fault (f_hat = 0 against 26 mm/s), the estimate's error
+    # falls at least as fast as e^(-a t) with a = 20 /s: LMI designs for a = 2 and 5 /s leave
+    # 0.33 and 0.40 mm/s after 0.25 s, above this bound of 0.18 mm/s (this one: 0.06 mm/s)
+    k0 = int(np.searchsorted(res.time_s, 5.5))
+    cold = np.abs(nuio_bank_replay(bank.parameters(PlantParameters(), sc.sample_time_s), y[k0:], u[k0:])[:, NO_FHAT + 1]
+                  - truth[k0:])
+    after = int(round(0.25 / sc.sample_time_s))
+    assert cold[0] > 20e-3
+    assert cold[after] < cold[0] * np.exp(-g.decay_rate * 0.25)
 
 
 ESTIMATES = ("nuio_fault_estimate_position_m", "nuio_fault_estimate_velocity_m_s", "nuio_fault_estimate_pressure_pa")
