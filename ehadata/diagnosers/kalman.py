@@ -202,6 +202,39 @@ class _PlantEKF(ExtendedKalmanFilter):
         self.x = transition(self.x, float(u), self._c, self._dt, self._nsub)
 
 
+def end_at_invalid_covariance(nu: np.ndarray, S: np.ndarray, hph: np.ndarray) -> np.ndarray:
+    """End each run at its first step whose innovation covariance is non-finite or singular.
+
+    Such a step has no NIS (``nu^T S^-1 nu`` is undefined): like a failed filter update it
+    ends the run, so ``nu``, ``S`` and ``hph`` are set to NaN, in place, from that step on,
+    and the run's score is NaN from there (the invalid tail of the evaluation). Singular
+    means ``det S == 0`` in numpy's LU factorisation, the one of ``np.linalg.solve``.
+
+    Parameters
+    ----------
+    nu : ndarray, shape (n_runs, n_steps, m)
+        Innovations; NaN where the filter did not run.
+    S, hph : ndarray, shape (n_runs, n_steps, m, m)
+        Innovation covariances and ``H P^- H^T``.
+
+    Returns
+    -------
+    ndarray of int, shape (n_runs,)
+        The first invalid step of each run (``n_steps`` when there is none).
+    """
+    n_runs, n_steps, m = nu.shape
+    ran = np.all(np.isfinite(nu), axis=2)
+    finite = np.all(np.isfinite(S), axis=(2, 3))
+    Sf = np.where((ran & finite)[..., None, None], S, np.eye(m))
+    invalid = ran & (~finite | (np.linalg.det(Sf) == 0.0))
+    first = np.where(invalid.any(axis=1), np.argmax(invalid, axis=1), n_steps)
+    tail = np.arange(n_steps)[None, :] >= first[:, None]
+    nu[tail] = np.nan
+    S[tail] = np.nan
+    hph[tail] = np.nan
+    return first
+
+
 class _KalmanBase(Diagnoser):
     """Common parameters and the filtering loop of :class:`Ekf` and :class:`Ukf`.
 
@@ -340,17 +373,22 @@ class _KalmanBase(Diagnoser):
             u_r, z_r = u_held[r], zs[r]
             for j in range(1, int(n_good[r])):
                 # predict over the previous interval with its held command
-                self._predict(f, float(u_r[j - 1]))
-                if not self._update(f, z_r[j], H):
+                if not (self._predict(f, float(u_r[j - 1])) and self._update(f, z_r[j], H)):
                     break
                 nu[r, j] = f.y
                 S[r, j] = f.S
                 hph[r, j] = f.P_prior[sel]
+        end_at_invalid_covariance(nu, S, hph)
         return nu, S, hph, at
 
     @staticmethod
-    def _predict(f, u):
-        f.predict(u=u)
+    def _predict(f, u) -> bool:
+        """Predict over one interval; False when the filter has lost the run (a singular covariance)."""
+        try:
+            f.predict(u=u)
+        except np.linalg.LinAlgError:  # the UKF's Cholesky factor of a covariance that is not positive definite
+            return False
+        return True
 
     def _update(self, f, z, H) -> bool:
         raise NotImplementedError
