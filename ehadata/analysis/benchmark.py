@@ -8,7 +8,9 @@ A suite file (``generators/suite.toml``) names campaign files and their full-siz
   campaign text with its run count replaced (:func:`scaled_campaign`; the dataset stores
   that text and its sha256);
 * ``DIR/cells/NAME/DIAGNOSER.json``: one evaluation by :func:`ehadata.analysis.evaluate`
-  (fitted and calibrated on the training split, scored on the held-out splits), or the reason
+  (fitted and calibrated on the training split, scored on the held-out splits; its summary,
+  the ROC, and per faulty held-out run the fault's magnitude, alpha, onset, outcome and
+  delay), or the reason
   the diagnoser does not apply to the campaign (a missing signal) or failed on it; written
   atomically when it finishes, and reused by ``resume=True`` when its dataset fingerprint,
   ehadata version and diagnoser parameters are the same;
@@ -40,6 +42,8 @@ from ehadata.tomlfiles import parse, read_text
 RUNS_PER_CLASS_RANGE = (2, 1000)
 #: Cell outcomes.
 OK, NOT_APPLICABLE, FAILED = "ok", "not_applicable", "failed"
+#: Layout of a cell file; part of its key, so that a resume never reuses a cell of another layout.
+CELL_FORMAT = 2
 #: Points kept of each ROC curve for the plots (a constant stride thins longer curves).
 ROC_PLOT_POINTS = 400
 
@@ -167,12 +171,13 @@ def scaled_campaign(entry: SuiteEntry, *, runs_per_class: int | None = None) -> 
 
 # ---------------------------------------------------------------------- evaluation cells
 def cell_key(campaign_sha256: str, diagnoser: str) -> dict:
-    """What a cell's result depends on: dataset, ehadata version, diagnoser and its parameters."""
+    """What a cell's result depends on: dataset, ehadata version, cell layout, diagnoser and its parameters."""
     from ehadata.analysis.evaluation import _jsonable
     from ehadata.diagnosers import make_diagnoser
 
     params = make_diagnoser(diagnoser).get_params(deep=False)
-    return {"campaign_sha256": campaign_sha256, "ehadata_version": ehadata.__version__, "diagnoser": diagnoser,
+    return {"campaign_sha256": campaign_sha256, "ehadata_version": ehadata.__version__, "cell_format": CELL_FORMAT,
+            "diagnoser": diagnoser,
             "params": {k: _jsonable(v) for k, v in sorted(params.items())}}
 
 
@@ -184,14 +189,18 @@ def _thin(x: np.ndarray, n: int) -> list[float]:
 
 
 def _plot_data(ev) -> dict:
-    """What the HTML report draws: the run ROC, the delays of detected runs, per class."""
+    """What the HTML report draws: the run ROC, the delays of detected runs per class, and per
+    faulty held-out run its fault's size and the outcome
+    (:func:`~ehadata.analysis.benchmark_curves.heldout_fault_runs`)."""
+    from ehadata.analysis.benchmark_curves import heldout_fault_runs
+
     r = ev.report
     cls = ev.heldout.labels["fault_class"]
     delays = {c: [float(d) for d in r.detection_delay_s[r.detected & (cls == c)]]
               for c in sorted(set(cls[r.detected].tolist()))}
     roc = None if ev.roc is None else {"fpr": _thin(ev.roc.fpr, ROC_PLOT_POINTS),
                                        "tpr": _thin(ev.roc.tpr, ROC_PLOT_POINTS), "auc": float(ev.roc.auc)}
-    return {"roc": roc, "delays_s": delays}
+    return {"roc": roc, "delays_s": delays, "runs": heldout_fault_runs(ev)}
 
 
 def evaluate_cell(task: tuple[str, str, dict]) -> dict:

@@ -163,3 +163,41 @@ def png_base64(fig) -> str:
 def save(fig, path) -> None:
     """Write the figure to ``path`` (the format from its suffix)."""
     fig.savefig(path)
+
+
+def plot_detection_curve(curve: dict, *, ax=None, title: str = ""):
+    """Detected fraction per bin of a fault's magnitude or alpha, one line per diagnoser.
+
+    Parameters
+    ----------
+    curve : dict
+        One entry of :func:`ehadata.analysis.benchmark_curves.detection_curves`: bins
+        (``x_median``, ``n_runs``), ``quantity``, ``unit``, ``log_x`` and per diagnoser
+        ``fraction``, ``ci_low``, ``ci_high``. Each point is drawn at its bin's median with
+        the Wilson interval as error bar (points of different diagnosers slightly apart so
+        that the bars stay visible); the number of runs of every bin is written at the top.
+    """
+    fig, ax = figure_axes(ax, figsize=(7.6, 4.0))
+    x = np.asarray(curve["x_median"], dtype=float)
+    names = [d for d, f in curve["diagnosers"].items() if np.isfinite(np.asarray(f["fraction"], float)).any()]
+    spread = 0.03 * (np.ptp(np.log(x)) if curve["log_x"] else np.ptp(x)) if x.size > 1 else 0.0
+    for i, d in enumerate(names):
+        f = curve["diagnosers"][d]
+        y = np.asarray(f["fraction"], dtype=float)
+        err = np.abs(np.vstack([y - np.asarray(f["ci_low"], float), np.asarray(f["ci_high"], float) - y]))
+        shift = spread * (i - (len(names) - 1) / 2) / max(len(names), 1)
+        xi = x * np.exp(shift) if curve["log_x"] else x + shift
+        ax.errorbar(xi, y, yerr=err, marker="o", ms=3.5, lw=1.2, capsize=2.5, elinewidth=0.8, label=d,
+                    **line_style(i))
+    for xb, n in zip(x, curve["n_runs"]):
+        ax.text(xb, 1.0, f"n={n}", transform=ax.get_xaxis_transform(), ha="center", va="bottom", fontsize=6.5)
+    if curve["log_x"]:
+        ax.set_xscale("log")
+    ax.set_ylim(-0.03, 1.03)
+    scale = ", log scale" if curve["log_x"] else ""
+    ax.set_xlabel(f"{curve['quantity']} [{curve['unit']}]{scale} (bin medians)")
+    ax.set_ylabel("detected fraction of the faulty runs [1]")
+    ax.set_title(f"{title}\n(bars: Wilson 95 % intervals; n: runs per bin)" if title
+                 else "(bars: Wilson 95 % intervals; n: runs per bin)", fontsize=9, pad=12)
+    ax.legend(fontsize=6.5, loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0)
+    return fig

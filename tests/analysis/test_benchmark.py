@@ -11,7 +11,8 @@ from ehadata.analysis.benchmark import SuiteEntry, scaled_campaign
 from ehadata.cli import main
 from ehadata.errors import ConfigError
 
-#: A chapter-4 and a chapter-6 campaign of 3 s runs (onsets in [1.5, 2] s).
+#: A chapter-4 campaign of 3 s runs (onsets in [1.5, 2] s) with swept leakage C_t0 and alpha
+#: and swept position-sensor biases, and a chapter-6 campaign with fixed sensor-fault sizes.
 CH4 = """# tiny chapter-4 campaign
 [campaign]
 name = "t4"
@@ -31,10 +32,10 @@ disturbance = "light"
 weight = 2
 [classes.leakage]
 weight = 1
-faults = [{ kind = "leakage", ct0 = 3e-8, alpha_per_s = 1000.0, onset_s = { dist = "uniform", low = 1.5, high = 2.0 } }]
+faults = [{ kind = "leakage", ct0 = { dist = "log-uniform", low = 1e-9, high = 5e-8 }, alpha_per_s = { dist = "log-uniform", low = 1.0, high = 1000.0 }, onset_s = { dist = "uniform", low = 1.5, high = 2.0 } }]
 [classes.sensor_position]
 weight = 1
-faults = [{ kind = "sensor_position", theta = { kind = "step", offset = 10e-3 }, onset_s = { dist = "uniform", low = 1.5, high = 2.0 } }]
+faults = [{ kind = "sensor_position", theta = { kind = "step", offset = { dist = "uniform", low = 5e-3, high = 15e-3 } }, onset_s = { dist = "uniform", low = 1.5, high = 2.0 } }]
 """
 
 CH6 = """# tiny chapter-6 campaign
@@ -115,12 +116,47 @@ def test_every_cell_is_in_the_table_with_its_reason(serial):
         assert math.isclose(c["detected"] + c["false_alarm"] + c["missed"], 1.0)
     assert "isolation_accuracy" in t6["nuio-stored"] and "isolation_accuracy" not in t4["fdtde-stored"]
     md = (serial / "benchmark.md").read_text()
-    rows = [r for r in md.splitlines() if r.startswith("| t")]
-    assert len(rows) == 2 * 4
-    assert any(r.startswith("| t4 | ndo-stored |") and "not applicable: diagnoser 'ndo-stored' needs" in r
+    assert md.count("\n## t") == 2 and md.count("| diagnoser | rank | det. | FA | miss. |") == 2
+    rows = [r for r in md.splitlines() if r.startswith("| ") and not r.startswith("| diagnoser")]
+    assert len(rows) == 2 * 4 and all(r.count(" | ") == len(rows[0].split(" | ")) - 1 for r in rows)
+    assert any(r.startswith("| ndo-stored |") and "not applicable: diagnoser 'ndo-stored' needs" in r
                for r in rows)
+    fd = next(r for r in rows if r.startswith("| fdtde-stored |")).split(" | ")
+    c = t4["fdtde-stored"]
+    assert fd[2].startswith(f"{c['detected']:.2f} [") and fd[3].startswith(f"{c['false_alarm']:.2f} [")
+    assert fd[4].startswith(f"{c['missed']:.2f} [") and fd[10] == f"{c['run_auc']:.3f}"
+    assert fd[8] == ("–" if c["delay_p90_s"] is None else f"{c['delay_p90_s']:.3g}")
     html = (serial / "benchmark.html").read_text()
     assert html.count("<h2>") == 2 and "data:image/png;base64," in html and "true \\ isolated" in html
+
+
+def test_detection_curves_of_the_swept_campaign_are_drawn(serial):
+    doc = json.loads((serial / "benchmark.json").read_text())
+    t4, t6 = doc["campaigns"]["t4"], doc["campaigns"]["t6"]
+    runs = t4["heldout_faulty_runs"]
+    n = len(runs["run"])
+    assert n > 0 and set(runs["fault_class"]) == {"leakage", "sensor_position"}
+    assert all(len(v) == n for k, v in runs.items() if k != "units")
+    assert runs["units"] == {"leakage": "m^3/(s Pa^0.5)", "sensor_position": "m"}
+    for d, cell in t4["diagnosers"].items():
+        if cell["status"] == "ok":
+            assert len(cell["runs"]["outcome"]) == n and len(cell["runs"]["delay_s"]) == n
+            detected = sum(o == "detected" for o in cell["runs"]["outcome"])
+            assert detected == cell["n_detected"]
+    curves = {(c["fault_class"], c["variable"]): c for c in t4["detection_curves"]}
+    assert set(curves) == {("leakage", "magnitude"), ("leakage", "alpha_per_s"), ("sensor_position", "magnitude")}
+    leak = curves[("leakage", "magnitude")]
+    assert leak["unit"] == "m^3/(s Pa^0.5)" and sum(leak["n_runs"]) == runs["fault_class"].count("leakage")
+    fd = leak["diagnosers"]["fdtde-stored"]
+    rows = [i for i, c in enumerate(runs["fault_class"]) if c == "leakage"]
+    outcome = t4["diagnosers"]["fdtde-stored"]["runs"]["outcome"]
+    assert sum(fd["n_detected"]) == sum(outcome[i] == "detected" for i in rows)
+    # the chapter-6 sensor-fault sizes are fixed: not drawn, and said so
+    assert t6["detection_curves"] == [] and len(t6["detection_curves_not_drawn"]) == 2
+    html = (serial / "benchmark.html").read_text()
+    t4_html = html[html.index("<h2>t4</h2>"):html.index("<h2>t6</h2>")]
+    assert t4_html.count("<img alt='t4 / ") == 3 and "detected fraction against alpha" in t4_html
+    assert "Not drawn: sensor_position: a single magnitude" in html[html.index("<h2>t6</h2>"):]
 
 
 def test_numbers_equal_ehadata_evaluate(serial, tmp_path):
