@@ -62,7 +62,7 @@ def benchmark_document(suite, datasets, diagnosers, cells: dict, *, runs_per_cla
                 s = dict(cell["summary"])
                 s.pop("provenance")  # the campaign's, written once below
                 plots = dict(cell["plots"])
-                runs = plots.pop("runs")
+                runs = dict(plots.pop("runs"))
                 mine = {k: runs.pop(k) for k in ("outcome", "delay_s")}
                 if heldout is None:
                     heldout = runs
@@ -271,4 +271,5 @@ def write_html(doc: dict, path) -> None:
     write_atomic(Path(path), page(json.loads(json.dumps(clean_json(doc)))))
 
 
-__all__ = ["COLUMNS", "DEFINITIONS", "LEGEND", "TABLE_HEADER", "benchmark_document", "markdown", "page", "table_rows", "write_html", "write_markdown"]
+__all__ = ["COLUMNS", "DEFINITIONS", "LEGEND", "TABLE_HEADER", "benchmark_document", "markdown", "page", "table_rows",
+           "write_html", "write_markdown"]

@@ -17,13 +17,16 @@ def add_parser(subparsers) -> None:
 
     low, high = RUNS_PER_CLASS_RANGE
     p = subparsers.add_parser(
-        "benchmark", help="generate a suite's campaigns and evaluate every diagnoser on each (one table)",
+        "benchmark", help="generate a suite's campaigns and evaluate every diagnoser on each (a table each)",
         description="Generate every campaign of a suite file (generators/suite.toml) into DIR/datasets/ "
                     "(seeded, resumable, identical whatever the workers), evaluate every diagnoser on each "
                     "(fitted and calibrated on the train split, rates on the validation and test runs, as "
                     "'ehadata evaluate'), and write DIR/benchmark.json (every number and its provenance), "
-                    "DIR/benchmark.md (one table: every diagnoser on every campaign) and DIR/benchmark.html "
-                    "(the table, ROC, delay distributions, confusion matrices). A diagnoser that does not "
+                    "DIR/benchmark.md (one table per campaign: every diagnoser's detected / false-alarm / "
+                    "missed fractions with 95 % intervals, median and 90th-percentile delay, false alarms "
+                    "per hour, isolation accuracy, AUC) and DIR/benchmark.html (the tables, ROC, delay "
+                    "distributions, detection probability against each fault class's magnitude and alpha "
+                    "in the fault's own unit, confusion matrices). A diagnoser that does not "
                     "apply to a campaign or fails on it is in the table with the reason. Progress goes to "
                     "stderr; an interrupted benchmark is finished with --resume, which reuses finished "
                     "datasets and evaluations and writes the same files.",

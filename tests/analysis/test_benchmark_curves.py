@@ -68,3 +68,24 @@ def test_curves_per_class_in_its_unit_with_alpha_where_swept():
     assert vb["diagnosers"]["a"]["n_detected"] == [2]
     assert any(s.startswith("pair: runs with several faults") for s in skipped)
     assert any(s.startswith("loe_fixed: a single magnitude") for s in skipped)
+
+
+def test_the_figure_draws_the_fractions_with_units_styles_and_counts():
+    import sys
+
+    from ehadata.analysis.plots import plot_detection_curve
+
+    ct0 = [1e-10, 3e-10, 1e-9, 3e-9, 1e-8, 2e-8, 3e-8, 4e-8, 5e-8, 6e-8]
+    runs = {"fault_class": ["leakage"] * 10, "fault_kinds": ["leakage"] * 10, "magnitude": ct0,
+            "alpha_per_s": [None] * 10}
+    curves, _ = detection_curves(runs, {"a": ["missed"] * 5 + ["detected"] * 5, "b": ["detected"] * 10})
+    fig = plot_detection_curve(curves[0], title="leakage")
+    ax = fig.axes[0]
+    assert ax.get_xscale() == "log" and "m^3/(s Pa^0.5)" in ax.get_xlabel() and "[1]" in ax.get_ylabel()
+    assert [t.get_text() for t in ax.get_legend().get_texts()] == ["a", "b"]
+    lines = [c.lines[0] for c in ax.containers]                             # the errorbar data lines
+    np.testing.assert_array_equal(lines[0].get_ydata(), [0.0, 1.0])
+    np.testing.assert_array_equal(lines[1].get_ydata(), [1.0, 1.0])
+    assert lines[0].get_linestyle() != lines[1].get_linestyle()
+    assert [t.get_text() for t in ax.texts] == ["n=5", "n=5"]
+    assert "matplotlib.pyplot" not in sys.modules
