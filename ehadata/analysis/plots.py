@@ -180,7 +180,8 @@ def plot_detection_curve(curve: dict, *, ax=None, title: str = ""):
     fig, ax = figure_axes(ax, figsize=(7.6, 4.0))
     x = np.asarray(curve["x_median"], dtype=float)
     names = [d for d, f in curve["diagnosers"].items() if np.isfinite(np.asarray(f["fraction"], float)).any()]
-    spread = 0.03 * (np.ptp(np.log(x)) if curve["log_x"] else np.ptp(x)) if x.size > 1 else 0.0
+    lo, hi = min(curve["x_low"]), max(curve["x_high"])
+    spread = 0.04 * (np.log(hi / lo) if curve["log_x"] else hi - lo)
     for i, d in enumerate(names):
         f = curve["diagnosers"][d]
         y = np.asarray(f["fraction"], dtype=float)

@@ -71,8 +71,6 @@ def test_curves_per_class_in_its_unit_with_alpha_where_swept():
 
 
 def test_the_figure_draws_the_fractions_with_units_styles_and_counts():
-    import sys
-
     from ehadata.analysis.plots import plot_detection_curve
 
     ct0 = [1e-10, 3e-10, 1e-9, 3e-9, 1e-8, 2e-8, 3e-8, 4e-8, 5e-8, 6e-8]
@@ -88,4 +86,4 @@ def test_the_figure_draws_the_fractions_with_units_styles_and_counts():
     np.testing.assert_array_equal(lines[1].get_ydata(), [1.0, 1.0])
     assert lines[0].get_linestyle() != lines[1].get_linestyle()
     assert [t.get_text() for t in ax.texts] == ["n=5", "n=5"]
-    assert "matplotlib.pyplot" not in sys.modules
+    assert fig.canvas.manager is None                                          # not a pyplot figure
