@@ -6,8 +6,9 @@ deflates through zlib, whose level 1 is most of a shard's encoding cost (about 1
 per 30 s run recorded at 1 kHz, a third of the run's simulation). :func:`write_signal` instead
 runs the same pipeline here and hands the finished chunks to HDF5 with ``write_direct_chunk``:
 
-1. the run's values in the storage type, byte-shuffled (byte ``j`` of every element, for
-   ``j = 0 .. itemsize - 1``, as HDF5's shuffle filter orders them);
+1. the run's values converted to the storage type and byte-shuffled (byte ``j`` of every
+   element, for ``j = 0 .. itemsize - 1``, as HDF5's shuffle filter orders them) in one compiled
+   pass (:func:`_shuffle_into`; a little-endian host, as every platform numba supports);
 2. deflated into a zlib stream by ISA-L (``isal``, level 1): any inflater reads it, and it
    costs about a seventh of zlib's level 1 for 4 % more bytes;
 3. HDF5's Fletcher-32 of that stream appended, little-endian (:func:`fletcher32`).
@@ -36,22 +37,64 @@ _FLETCHER_BLOCK = 1 << 20
 @nb.njit(cache=True, error_model="numpy")
 def _fletcher32_sums(data, block_words):
     """``(s1, s2 mod 65535)`` of :func:`fletcher32` for a uint8 array: ``s1 = sum w_i``, ``s2 = sum of
-    the running s1``, summed ``block_words`` words at a time (so that the sums fit in int64)."""
-    n_words = (data.size + 1) // 2
+    the running s1``, summed ``block_words`` words at a time (so that the sums fit in int64).
+
+    A block's running sums are kept in four independent chains, one per quarter of the block,
+    so that the core overlaps them: quarter ``k`` (``q`` words) adds ``q`` times the words of
+    the quarters before it to ``s2``.
+    """
+    n_full = data.size // 2
     s1 = 0
     s2 = 0
-    for start in range(0, n_words, block_words):
-        stop = min(start + block_words, n_words)
-        block = 0
-        weighted = 0
-        for i in range(start, stop):
-            low = np.int64(data[2 * i + 1]) if 2 * i + 1 < data.size else np.int64(0)
-            word = (np.int64(data[2 * i]) << 8) | low
-            block += word
-            weighted += (stop - i) * word  # word i is in the running sums from i to the block's end
+    for start in range(0, n_full, block_words):
+        stop = min(start + block_words, n_full)
+        q = (stop - start) // 4
+        a0 = a1 = a2 = a3 = 0
+        b0 = b1 = b2 = b3 = 0
+        for k in range(start, start + q):
+            i = 2 * k
+            a0 += (np.int64(data[i]) << 8) | np.int64(data[i + 1])
+            b0 += a0
+            i += 2 * q
+            a1 += (np.int64(data[i]) << 8) | np.int64(data[i + 1])
+            b1 += a1
+            i += 2 * q
+            a2 += (np.int64(data[i]) << 8) | np.int64(data[i + 1])
+            b2 += a2
+            i += 2 * q
+            a3 += (np.int64(data[i]) << 8) | np.int64(data[i + 1])
+            b3 += a3
+        block = a0 + a1 + a2 + a3
+        weighted = b0 + b1 + b2 + b3 + q * (3 * a0 + 2 * a1 + a2)
+        for k in range(start + 4 * q, stop):
+            block += (np.int64(data[2 * k]) << 8) | np.int64(data[2 * k + 1])
+            weighted += block
         s2 = (s2 + weighted + s1 * (stop - start)) % 65535
         s1 += block
+    if data.size % 2:  # an odd last byte is the high byte of a last word
+        s1 += np.int64(data[data.size - 1]) << 8
+        s2 = (s2 + s1) % 65535
     return s1, s2
+
+
+@nb.njit(cache=True)
+def _shuffle_into(values, stored, words, out):
+    """``values`` (1-D) converted to the storage type and byte-shuffled into ``out`` (uint8), in one pass
+    over the values and one over the bytes.
+
+    ``stored`` is scratch of the storage type and ``values``' size, ``words`` the same memory as
+    unsigned integers of the item size; byte ``j`` of element ``i`` (``(words[i] >> 8 j) & 0xff`` on a
+    little-endian host) goes to ``out[j * n + i]``, as HDF5's shuffle filter orders them. The
+    conversion is the C cast numpy's ``astype`` makes.
+    """
+    n = values.size
+    for i in range(n):
+        stored[i] = values[i]
+    for j in range(words.itemsize):
+        base = j * n
+        shift = 8 * j
+        for i in range(n):
+            out[base + i] = (words[i] >> shift) & 0xFF
 
 
 def fletcher32(data: bytes | np.ndarray, *, block_words: int = _FLETCHER_BLOCK) -> int:
@@ -81,14 +124,19 @@ def encode_chunk(shuffled: np.ndarray) -> bytes:
 def write_signal(dset: h5py.Dataset, data: np.ndarray) -> None:
     """Write ``data`` (run first, same shape as ``dset``) into ``dset`` chunk by chunk, one run per
     chunk, encoded here (the dataset must be chunked ``(1,) + shape[1:]`` with the schema's
-    filters). The values are converted to the dataset's type as ``dset[...] = data`` would."""
+    filters). The values are converted to the dataset's type as ``dset[...] = data`` would.
+
+    Each run is converted and shuffled by :func:`_shuffle_into` into one buffer reused for every
+    run (it stays in the core's cache), which is deflated and checksummed from there.
+    """
     if data.shape != dset.shape or dset.chunks != (1,) + dset.shape[1:]:
         raise ValueError(f"write_signal needs data of the dataset's shape {dset.shape} and one run per chunk; "
                          f"got data {data.shape}, chunks {dset.chunks}")
-    values = np.ascontiguousarray(data, dtype=dset.dtype)
-    size = values.dtype.itemsize
-    # byte j of every element together, run by run (HDF5's shuffle on each chunk)
-    shuffled = values.view(np.uint8).reshape(values.shape[0], -1, size).transpose(0, 2, 1).copy()
+    rows = np.ascontiguousarray(data).reshape(data.shape[0], -1)
+    stored = np.empty(rows.shape[1], dset.dtype)
+    words = stored.view(f"u{stored.dtype.itemsize}")
+    shuffled = np.empty(stored.nbytes, np.uint8)
     zeros = (0,) * (dset.ndim - 1)
-    for run in range(values.shape[0]):
-        dset.id.write_direct_chunk((run,) + zeros, encode_chunk(shuffled[run]), 0)
+    for run in range(rows.shape[0]):
+        _shuffle_into(rows[run], stored, words, shuffled)
+        dset.id.write_direct_chunk((run,) + zeros, encode_chunk(shuffled), 0)

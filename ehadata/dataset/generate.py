@@ -311,7 +311,7 @@ def _merge(layout: _Layout, parts: Path, output: Path, campaign: Campaign, strea
     except BaseException:
         temp.unlink(missing_ok=True)
         raise
-    problems = validate_dataset(temp)
+    problems = validate_dataset(temp, decode=False)
     if problems:
         temp.unlink(missing_ok=True)
         raise DatasetError(f"the merged file {temp} does not validate ({problems[0]}); the shards are kept "

@@ -21,6 +21,7 @@ from pathlib import Path
 import numpy as np
 
 from ehadata.campaign import SPLIT_NAMES, campaign_from_text, noise_seed
+from ehadata.dataset.chunks import fletcher32
 from ehadata.dataset.integrity import DIGEST_ATTRIBUTE, metadata_problems, storage_problems
 from ehadata.dataset.schema import (CONVENTIONS, FAULT_DIM, FILE_ATTRIBUTES, LABELS, RUN_DIM, SCHEMA,
                                     SCHEMA_VERSION, STATUS_MISSING, TIME_DIM, channel_dim, channel_names,
@@ -117,24 +118,60 @@ def _check_signals(f, n: int, n_time: int, problems: list[str]) -> None:
             problems.append(f"{where}: {dset.id.get_num_chunks()} of {n} runs are stored")
 
 
-def _read_everything(f, problems: list[str]) -> None:
-    """Read every chunk of every variable; HDF5 raises on a wrong Fletcher-32 checksum."""
+def _read_everything(f, problems: list[str], decode: bool) -> None:
+    """Read every chunk of every variable; HDF5 raises on a wrong Fletcher-32 checksum. Unless ``decode``,
+    the signals' chunks are not decoded but their checksums verified on the stored bytes
+    (:func:`_stored_checksum_problem`)."""
+    signals = set() if decode else set(signal_names(f))
     for name in f:
         dset = f[name]
-        rows = dset.chunks[0] if dset.chunks else dset.shape[0]
-        for start in range(0, dset.shape[0], rows):
-            try:
-                dset[start:start + rows]
-            except OSError as exc:
-                problems.append(f"{name}: rows {start}..{start + rows - 1} cannot be read "
-                                f"(checksum or damage: {str(exc).splitlines()[0]})")
-                break
+        if name in signals and dset.fletcher32 and dset.chunks == (1,) + dset.shape[1:]:
+            problem = _stored_checksum_problem(dset)
+            if problem:
+                problems.append(f"{name}: {problem}")
+        else:
+            rows = dset.chunks[0] if dset.chunks else dset.shape[0]
+            for start in range(0, dset.shape[0], rows):
+                try:
+                    dset[start:start + rows]
+                except OSError as exc:
+                    problems.append(f"{name}: rows {start}..{start + rows - 1} cannot be read "
+                                    f"(checksum or damage: {str(exc).splitlines()[0]})")
+                    break
         if len(problems) >= MAX_PROBLEMS:
             return
 
 
-def validate_dataset(path: str | Path) -> list[str]:
+def _stored_checksum_problem(dset) -> str | None:
+    """Why a one-run-per-chunk dataset's stored chunks do not match their Fletcher-32 (None if all do).
+
+    Each chunk is read as stored (``read_direct_chunk``: no inflation, no unshuffling) and the
+    checksum of its body compared with its last four bytes, as HDF5's filter does on reading.
+    """
+    zeros = (0,) * (dset.ndim - 1)
+    for run in range(dset.shape[0]):
+        try:
+            _, chunk = dset.id.read_direct_chunk((run,) + zeros)
+        except (OSError, ValueError) as exc:
+            return f"the chunk of run {run} cannot be read ({str(exc).splitlines()[0]})"
+        body = memoryview(chunk)[:-4]
+        if len(chunk) < 4 or fletcher32(body) != int.from_bytes(chunk[-4:], "little"):
+            return f"the chunk of run {run} does not match its Fletcher-32 checksum"
+    return None
+
+
+def validate_dataset(path: str | Path, *, decode: bool = True) -> list[str]:
     """The problems of the dataset at ``path``; an empty list means it is complete and sound.
+
+    Parameters
+    ----------
+    path : str or Path
+        The file.
+    decode : bool
+        Read every chunk through HDF5's filters (inflating and unshuffling it, which verifies
+        its Fletcher-32). If False, the signals' chunks are only checked against their stored
+        Fletcher-32, which sees every byte changed on disk for a tenth of the CPU time; the
+        generator checks its freshly merged file so, whose chunks are the shards' unchanged.
 
     Raises
     ------
@@ -150,7 +187,7 @@ def validate_dataset(path: str | Path) -> list[str]:
         return [f"not a readable HDF5 file ({str(exc).splitlines()[0]})"]
     try:
         with f:
-            return _validate_file(f)[:MAX_PROBLEMS]
+            return _validate_file(f, decode)[:MAX_PROBLEMS]
     except DAMAGE as exc:  # h5py raises these on damaged metadata (a file cut by a kill)
         return [f"damaged: the file cannot be read ({_first_line(exc)}); it may be a killed generation's"]
 
@@ -207,7 +244,7 @@ def header_problems(f) -> list[str]:
     return metadata_problems(f)
 
 
-def _validate_file(f) -> list[str]:
+def _validate_file(f, decode: bool) -> list[str]:
     """The problems of an open file (the body of :func:`validate_dataset`)."""
     problems = header_problems(f)
     if problems:
@@ -247,5 +284,5 @@ def _validate_file(f) -> list[str]:
     if len(labels) == len(LABELS):
         _check_campaign(f, n, labels, problems)
     _check_signals(f, n, n_time, problems)
-    _read_everything(f, problems)
+    _read_everything(f, problems, decode)
     return problems

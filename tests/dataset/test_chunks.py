@@ -7,7 +7,7 @@ import zlib
 import numpy as np
 import pytest
 
-from ehadata.dataset.chunks import encode_chunk, fletcher32, write_signal
+from ehadata.dataset.chunks import _shuffle_into, encode_chunk, fletcher32, write_signal
 from ehadata.dataset.schema import filters, open_file
 
 
@@ -40,6 +40,52 @@ def test_fletcher32_known_values():
     assert fletcher32(b"\x01\x02\x03") == (0x0504 << 16) | 0x0402
     # a positive multiple of 65535 folds to 0xffff, never to 0
     assert fletcher32(b"\xff\xff") == 0xFFFF_FFFF
+
+
+def _fletcher32_by_definition(data: bytes) -> int:
+    """HDF5's Fletcher-32 word by word, with its folds every 360 words (H5checksum.c)."""
+    if len(data) % 2:
+        data += b"\x00"
+    s1 = s2 = 0
+    words = [(data[i] << 8) | data[i + 1] for i in range(0, len(data), 2)]
+    for start in range(0, len(words), 360):
+        for w in words[start:start + 360]:
+            s1 += w
+            s2 += s1
+        s1 = (s1 & 0xFFFF) + (s1 >> 16)
+        s2 = (s2 & 0xFFFF) + (s2 >> 16)
+    s1 = (s1 & 0xFFFF) + (s1 >> 16)
+    s2 = (s2 & 0xFFFF) + (s2 >> 16)
+    return (s2 << 16) | s1
+
+
+def test_fletcher32_any_length_and_block_size():
+    # the four chains of a block, their remainder words and an odd last byte, for any block size
+    rng = np.random.default_rng(5)
+    for size in list(range(0, 40)) + [721, 1440, 4097]:
+        data = rng.integers(0, 256, size, dtype=np.uint8).tobytes()
+        expected = _fletcher32_by_definition(data)
+        for block_words in (1, 2, 3, 4, 7, 9, 361, 1 << 20):
+            assert fletcher32(data, block_words=block_words) == expected, (size, block_words)
+    saturated = b"\xff" * 100_001  # the largest words: the sums stay exact
+    assert fletcher32(saturated) == _fletcher32_by_definition(saturated)
+
+
+@pytest.mark.parametrize("source, storage", [(np.float64, np.float32), (np.float64, np.float64),
+                                             (np.float32, np.float32), (np.int8, np.int8)])
+def test_compiled_shuffle_is_numpys_astype_and_transpose(source, storage):
+    rng = np.random.default_rng(7)
+    with np.errstate(over="ignore"):
+        if source == np.int8:
+            values = rng.integers(-128, 128, 3001).astype(np.int8)
+        else:
+            values = (rng.standard_normal(3001) * 10.0 ** rng.uniform(-45, 45, 3001)).astype(source)
+            values[:6] = [np.nan, np.inf, -np.inf, -0.0, 1e-310, 3.5e38]  # subnormal, beyond float32's range
+        stored = np.empty(values.size, storage)
+        out = np.empty(stored.nbytes, np.uint8)
+        expected = values.astype(storage).view(np.uint8).reshape(-1, stored.itemsize).T.tobytes()
+    _shuffle_into(values, stored, stored.view(f"u{stored.itemsize}"), out)
+    assert out.tobytes() == expected
 
 
 def test_encoded_chunk_inflates_to_the_shuffled_bytes():

@@ -107,6 +107,10 @@ def test_validate_finds_corruption_and_incomplete_files(reference, tmp_path, cap
     _flip_byte_in_chunk(corrupt, "load_pressure_pa", 4)
     problems = validate_dataset(corrupt)
     assert any(p.startswith("load_pressure_pa: rows 4..4 cannot be read") for p in problems), problems
+    # the generator's check of its merged file: stored bytes against their checksums, not decoded
+    assert validate_dataset(reference, decode=False) == []
+    assert validate_dataset(corrupt, decode=False) == [
+        "load_pressure_pa: the chunk of run 4 does not match its Fletcher-32 checksum"]
     code, _, err = run_cli(["validate", corrupt], capsys)
     assert code == 1 and "load_pressure_pa" in err
 
