@@ -11,10 +11,13 @@ start-up (interpreter, imports, loading the compiled simulator from numba's cach
 time and in CPU time of all processes (this one and its finished children; what the other load
 of a shared machine does not distort):
 
-* **bare**: each task is ``simulate(...)`` exactly as the generator calls it, and nothing else;
+* **bare**: each task is ``simulate(...)`` with the generator's arguments on fresh record
+  arrays (as a user calls it), and nothing else;
 * **generate**: :func:`ehadata.dataset.generate`, which adds planning, shard encoding in the
   workers, sending the shard images back, publishing them (write, fsync, rename), the merge
-  and its fsyncs.
+  and its fsyncs, and the check of the merged file; its workers reuse their record arrays
+  from task to task (:class:`ehadata.simulation.records.RecordPool`), which saves the page
+  faults of fresh ones.
 
 The sides alternate (bare, generate, bare, generate, ...) with the speed anchor sampled
 between them (``benchmarks/anchoring.py``); each figure is printed per 30 s run, as wall x
@@ -23,9 +26,9 @@ overhead is the ratio of the medians. One warm-up call compiles the simulator (o
 
 ``--breakdown`` then runs the generator's task function (:func:`ehadata.dataset.tasks.run_task`)
 part by part, task by task, in one fresh process and prints the CPU time of each part (imports,
-planning, loading the compiled code, scenario parsing, simulation, shard encoding, pickling the
-image as the pool does, publishing it) and of the merge, and prints
-that process's peak RSS after the first two tasks and after all of them (memory per worker
+planning, loading the compiled code, scenario parsing, simulation on the reused record arrays,
+shard encoding, pickling the image as the pool does, publishing it), of the merge and of the
+merged file's check, and prints that process's peak RSS after the first two tasks and after all of them (memory per worker
 must not grow with the number of runs).
 """
 
@@ -44,11 +47,11 @@ from pathlib import Path
 
 from anchoring import Anchor, Figure, print_summary
 from ehadata.campaign import campaign_from_text, plan_runs
-from ehadata.dataset import generate
+from ehadata.dataset import generate, validate_dataset
 from ehadata.dataset.generate import file_attributes
 from ehadata.dataset.merge import merge_shards
 from ehadata.dataset.shards import build_shard, publish_shard
-from ehadata.dataset.tasks import make_tasks
+from ehadata.dataset.tasks import RECORDS, make_tasks
 from ehadata.execution import ProcessExecutor
 from ehadata.scenario import scenario_from_dict
 from ehadata.simulation import simulate
@@ -118,7 +121,7 @@ def breakdown(text: str, tmp: str) -> dict:
         scenarios = [scenario_from_dict(p.scenario) for p in task_plans]
         t1 = clock()
         result = task.simulate(scenarios, seeds=[p.noise_seed for p in task_plans],
-                               record_interval_s=campaign.record_interval_s, groups=campaign.groups)
+                               record_interval_s=campaign.record_interval_s, groups=campaign.groups, pool=RECORDS)
         t2 = clock()
         image = build_shard(result, task_plans, fingerprint=campaign.fingerprint, dtype=campaign.dtype,
                             groups=campaign.groups)
@@ -140,6 +143,9 @@ def breakdown(text: str, tmp: str) -> dict:
                  attributes=file_attributes(campaign, plans[0]))
     times["merge"] = clock() - t0
     times["merge (wall: with its fsyncs)"] = time.perf_counter() - w0
+    t0 = clock()
+    assert validate_dataset(Path(tmp) / "merged.h5", decode=False) == []
+    times["validate the merged file (its checksums, as generate does)"] = clock() - t0
     return {"times": times, "rss_mb": rss, "n_runs": len(plans), "n_tasks": len(tasks),
             "bytes": (Path(tmp) / "merged.h5").stat().st_size}
 

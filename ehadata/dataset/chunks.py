@@ -97,7 +97,24 @@ def _shuffle_into(values, stored, words, out):
             out[base + i] = (words[i] >> shift) & 0xFF
 
 
-def fletcher32(data: bytes | np.ndarray, *, block_words: int = _FLETCHER_BLOCK) -> int:
+def _fletcher32_sums_numpy(data, block_words):
+    """:func:`_fletcher32_sums` by numpy: ``s2`` of a block is the dot product of its words with the
+    weights ``n, n - 1, .., 1`` (each word is in the running sums from its place to the block's end)."""
+    words = data[:data.size - data.size % 2].view(">u2")
+    weights = np.arange(min(block_words, words.size), 0, -1, dtype=np.int64)
+    s1 = 0
+    s2 = 0
+    for start in range(0, words.size, block_words):
+        block = words[start:start + block_words].astype(np.int64)
+        s2 = (s2 + int(np.dot(weights[weights.size - block.size:], block)) + s1 * block.size) % 65535
+        s1 += int(block.sum())
+    if data.size % 2:
+        s1 += int(data[-1]) << 8
+        s2 = (s2 + s1) % 65535
+    return s1, s2
+
+
+def fletcher32(data: bytes | np.ndarray, *, block_words: int = _FLETCHER_BLOCK, compiled: bool = True) -> int:
     """HDF5's Fletcher-32 checksum of ``data`` (``H5_checksum_fletcher32``).
 
     HDF5 sums the big-endian 16-bit words ``w_1 .. w_n`` of the data (an odd last byte is the
@@ -107,9 +124,14 @@ def fletcher32(data: bytes | np.ndarray, *, block_words: int = _FLETCHER_BLOCK) 
     ``(sum - 1) mod 65535 + 1`` otherwise; both come from exact integer sums here
     (:func:`_fletcher32_sums`, ``block_words`` words at a time: any block size in
     ``[1, 2**20]`` gives the same checksum). Returns ``(s2 << 16) | s1``.
+
+    ``compiled=False`` sums with numpy instead (:func:`_fletcher32_sums_numpy`, 2-3 times
+    slower): a process that only checks files then never loads numba's compiled code, whose
+    start-up (about 0.5-0.9 s of CPU) costs more than checking a file of a few hundred runs.
     """
     b = np.frombuffer(data, np.uint8) if isinstance(data, (bytes, bytearray, memoryview)) else data.view(np.uint8)
-    s1, s2 = _fletcher32_sums(b.reshape(-1), block_words)
+    sums = _fletcher32_sums if compiled else _fletcher32_sums_numpy
+    s1, s2 = sums(b.reshape(-1), block_words)
     if s1 == 0:
         return 0
     return ((s2 or 65535) << 16) | ((s1 - 1) % 65535 + 1)
@@ -126,13 +148,14 @@ def write_signal(dset: h5py.Dataset, data: np.ndarray) -> None:
     chunk, encoded here (the dataset must be chunked ``(1,) + shape[1:]`` with the schema's
     filters). The values are converted to the dataset's type as ``dset[...] = data`` would.
 
-    Each run is converted and shuffled by :func:`_shuffle_into` into one buffer reused for every
-    run (it stays in the core's cache), which is deflated and checksummed from there.
+    Each run is read where it is (a signal is often a strided column of the simulator's records),
+    converted and shuffled by :func:`_shuffle_into` into one buffer reused for every run (it
+    stays in the core's cache), and deflated and checksummed from there.
     """
     if data.shape != dset.shape or dset.chunks != (1,) + dset.shape[1:]:
         raise ValueError(f"write_signal needs data of the dataset's shape {dset.shape} and one run per chunk; "
                          f"got data {data.shape}, chunks {dset.chunks}")
-    rows = np.ascontiguousarray(data).reshape(data.shape[0], -1)
+    rows = data.reshape(data.shape[0], -1)  # a view, strided if data is (a signal's column of the records)
     stored = np.empty(rows.shape[1], dset.dtype)
     words = stored.view(f"u{stored.dtype.itemsize}")
     shuffled = np.empty(stored.nbytes, np.uint8)

@@ -45,7 +45,7 @@ from ehadata.dataset.merge_process import run_merge, write_failure
 from ehadata.dataset.progress import Progress
 from ehadata.dataset.schema import SCHEMA, SCHEMA_VERSION, creation_date, open_file
 from ehadata.dataset.shards import TEMP_PREFIX, check_shard, fsync_directory, publish_shard, shard_name
-from ehadata.dataset.tasks import Task, TaskLayout, batch_runs, run_task
+from ehadata.dataset.tasks import Task, TaskLayout, batch_runs, release_records, run_task
 from ehadata.dataset.validate import DAMAGE, validate_dataset
 from ehadata.errors import ConfigError, DatasetError, ResourceError
 from ehadata.execution import available_cpus, check_workers, make_executor
@@ -389,7 +389,10 @@ def generate(campaign: Campaign, output: str | Path, *, workers: int | None = 1,
         # connect first: a wrong --dask address must fail before anything is written
         with make_executor(workers=max(1, min(workers, len(todo))), dask_address=dask_address) as executor:
             _prepare_parts(parts, campaign)
-            _simulate(planner, layout, todo, done, parts, simulate=simulate, stream=stream, executor=executor)
+            try:
+                _simulate(planner, layout, todo, done, parts, simulate=simulate, stream=stream, executor=executor)
+            finally:
+                release_records()  # the record arrays of tasks run in this process (workers = 1)
         _merge(layout, parts, output, campaign, stream)
         _publish_file(temp_path(output), output, parts)
     return GenerationSummary(output=output, n_runs=campaign.n_runs, simulated=campaign.n_runs - done,

@@ -24,6 +24,7 @@ import numpy as np
 
 from ehadata.campaign import Campaign, Planner, RunPlan
 from ehadata.dataset.shards import build_shard, shard_name
+from ehadata.simulation.records import RecordPool
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -37,8 +38,9 @@ class Task:
     runs : tuple of int
         Run indices, increasing.
     simulate : callable
-        The simulator, ``simulate(scenarios, *, seeds, record_interval_s, groups)``
-        (:func:`ehadata.simulation.simulate`).
+        The simulator, ``simulate(scenarios, *, seeds, record_interval_s, groups, pool)``
+        (:func:`ehadata.simulation.simulate`; ``pool`` is the process's
+        :class:`~ehadata.simulation.records.RecordPool`).
     """
 
     campaign: Campaign
@@ -59,6 +61,9 @@ class Task:
 
 #: The planner of the last campaign a process planned (a worker serves one campaign).
 _PLANNER: list[Planner] = []
+#: The record arrays of a process's tasks, reused from task to task (each result is encoded as
+#: a shard before the next task is simulated); released by :func:`release_records`.
+RECORDS = RecordPool()
 
 
 def _planner(campaign: Campaign) -> Planner:
@@ -142,7 +147,13 @@ def run_task(task: Task) -> tuple[str, int, bytes]:
     scenarios, plans = zip(*(planner.planned(i) for i in task.runs))
     campaign = task.campaign
     result = task.simulate(list(scenarios), seeds=[p.noise_seed for p in plans],
-                           record_interval_s=campaign.record_interval_s, groups=campaign.groups)
+                           record_interval_s=campaign.record_interval_s, groups=campaign.groups, pool=RECORDS)
     image = build_shard(result, plans, fingerprint=campaign.fingerprint, dtype=campaign.dtype,
                         groups=campaign.groups)
     return task.shard, len(task.runs), image
+
+
+def release_records() -> None:
+    """Release this process's task record arrays (:data:`RECORDS`), e.g. once a generation that
+    ran its tasks in this process is done."""
+    RECORDS.clear()

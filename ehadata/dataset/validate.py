@@ -146,7 +146,8 @@ def _stored_checksum_problem(dset) -> str | None:
     """Why a one-run-per-chunk dataset's stored chunks do not match their Fletcher-32 (None if all do).
 
     Each chunk is read as stored (``read_direct_chunk``: no inflation, no unshuffling) and the
-    checksum of its body compared with its last four bytes, as HDF5's filter does on reading.
+    checksum of its body compared with its last four bytes, as HDF5's filter does on reading
+    (summed by numpy: a check loads no compiled code).
     """
     zeros = (0,) * (dset.ndim - 1)
     for run in range(dset.shape[0]):
@@ -155,7 +156,7 @@ def _stored_checksum_problem(dset) -> str | None:
         except (OSError, ValueError) as exc:
             return f"the chunk of run {run} cannot be read ({str(exc).splitlines()[0]})"
         body = memoryview(chunk)[:-4]
-        if len(chunk) < 4 or fletcher32(body) != int.from_bytes(chunk[-4:], "little"):
+        if len(chunk) < 4 or fletcher32(body, compiled=False) != int.from_bytes(chunk[-4:], "little"):
             return f"the chunk of run {run} does not match its Fletcher-32 checksum"
     return None
 
@@ -170,8 +171,8 @@ def validate_dataset(path: str | Path, *, decode: bool = True) -> list[str]:
     decode : bool
         Read every chunk through HDF5's filters (inflating and unshuffling it, which verifies
         its Fletcher-32). If False, the signals' chunks are only checked against their stored
-        Fletcher-32, which sees every byte changed on disk for a tenth of the CPU time; the
-        generator checks its freshly merged file so, whose chunks are the shards' unchanged.
+        Fletcher-32 (what HDF5 verifies on reading, for a sixth of the CPU time); the generator
+        checks its freshly merged file so, whose chunks are the shards' unchanged.
 
     Raises
     ------

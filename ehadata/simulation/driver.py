@@ -21,7 +21,7 @@ from ehadata.result import STATUS_DIVERGED, SignalSpec, SimulationResult
 from ehadata.simulation.batch import Batch, LoopSettings, Records, RunInputs, simulate_batch
 from ehadata.simulation.compiled import loop_kernels
 from ehadata.simulation.noise import noise_seed
-from ehadata.simulation.records import record_array
+from ehadata.simulation.records import RecordPool, record_array
 from ehadata.simulation.specs import BASE_SPECS, TRUTH_SPECS
 from ehadata.simulation.steps import REASONS, Limits, events
 
@@ -108,13 +108,16 @@ def _run_inputs(batch, seeds, order) -> RunInputs:
     )
 
 
-def _records(n, n_rec, n_log, every_run_faulty) -> Records:
+def _records(n, n_rec, n_log, every_run_faulty, pool) -> Records:
+    def new(kind, shape, dtype=np.float64, populate=True):
+        return record_array(shape, dtype, populate) if pool is None else pool.array(kind, shape, dtype, populate)
+
     return Records(
-        state=record_array((n, n_rec, 3)), measured=record_array((n, n_rec, 3)),
-        command=record_array((n, n_rec)), reference=record_array((n, n_rec)),
-        truth_magnitude=record_array((n, n_rec, 6), populate=every_run_faulty),
-        truth_active=record_array((n, n_rec, 6), np.int8, populate=every_run_faulty),
-        log=record_array((n, n_rec, n_log)),
+        state=new("state", (n, n_rec, 3)), measured=new("measured", (n, n_rec, 3)),
+        command=new("command", (n, n_rec)), reference=new("reference", (n, n_rec)),
+        truth_magnitude=new("truth_magnitude", (n, n_rec, 6), populate=every_run_faulty),
+        truth_active=new("truth_active", (n, n_rec, 6), np.int8, populate=every_run_faulty),
+        log=new("log", (n, n_rec, n_log)),
         status=np.zeros(n, dtype=np.int8), reason=np.zeros(n, dtype=np.int8), diverged_at_s=np.zeros(n))
 
 
@@ -134,7 +137,8 @@ def _signals(rec: Records, ctrl) -> dict[str, np.ndarray]:
 
 
 def simulate(scenarios, *, seeds: Sequence[int] | None = None, record_interval_s: float | None = None,
-             groups: Collection[str] | None = None, limits: Limits = Limits()) -> SimulationResult:
+             groups: Collection[str] | None = None, limits: Limits = Limits(),
+             pool: RecordPool | None = None) -> SimulationResult:
     """Simulate a batch of scenarios through the compiled closed loop.
 
     Parameters
@@ -151,6 +155,10 @@ def simulate(scenarios, *, seeds: Sequence[int] | None = None, record_interval_s
         Signal groups to return (default all); see :mod:`ehadata.result`.
     limits : Limits
         Divergence limits.
+    pool : RecordPool, optional
+        Where the record arrays come from (default: fresh arrays). With a pool, the result's
+        signals are the pool's buffers, overwritten by the pool's next call; the values are the
+        same either way.
 
     Returns
     -------
@@ -175,7 +183,7 @@ def simulate(scenarios, *, seeds: Sequence[int] | None = None, record_interval_s
     n_rec = -(-first.n_samples // rec_every)
     inputs = _run_inputs(runs, seeds, order)
     ctrl = first.controller
-    records = _records(n, n_rec, len(ctrl.signals), bool(np.all(inputs.n_faults > 0)))
+    records = _records(n, n_rec, len(ctrl.signals), bool(np.all(inputs.n_faults > 0)), pool)
     need_truth = any(sc.controller.uses_true_state for sc in scenarios)
     use_lanes = type(ctrl).lane_kernel is not None and not need_truth
     settings = LoopSettings(

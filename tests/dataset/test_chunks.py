@@ -30,7 +30,7 @@ def test_fletcher32_is_hdf5s():
                for _ in range(60)]
     arrays += [rng.integers(-128, 127, (1, int(rng.integers(1, 999))), dtype=np.int8) for _ in range(20)]  # odd lengths
     for body, stored in _hdf5_chunks(arrays):
-        assert fletcher32(body) == stored
+        assert fletcher32(body) == stored and fletcher32(body, compiled=False) == stored
 
 
 def test_fletcher32_known_values():
@@ -66,9 +66,10 @@ def test_fletcher32_any_length_and_block_size():
         data = rng.integers(0, 256, size, dtype=np.uint8).tobytes()
         expected = _fletcher32_by_definition(data)
         for block_words in (1, 2, 3, 4, 7, 9, 361, 1 << 20):
-            assert fletcher32(data, block_words=block_words) == expected, (size, block_words)
+            for compiled in (True, False):
+                assert fletcher32(data, block_words=block_words, compiled=compiled) == expected, (size, block_words)
     saturated = b"\xff" * 100_001  # the largest words: the sums stay exact
-    assert fletcher32(saturated) == _fletcher32_by_definition(saturated)
+    assert fletcher32(saturated) == fletcher32(saturated, compiled=False) == _fletcher32_by_definition(saturated)
 
 
 @pytest.mark.parametrize("source, storage", [(np.float64, np.float32), (np.float64, np.float64),
