@@ -51,7 +51,7 @@ from ehadata.dataset import generate, validate_dataset
 from ehadata.dataset.generate import file_attributes
 from ehadata.dataset.merge import merge_shards
 from ehadata.dataset.shards import build_shard, publish_shard
-from ehadata.dataset.tasks import RECORDS, make_tasks
+from ehadata.dataset.tasks import make_tasks, records
 from ehadata.execution import ProcessExecutor
 from ehadata.scenario import scenario_from_dict
 from ehadata.simulation import simulate
@@ -121,7 +121,7 @@ def breakdown(text: str, tmp: str) -> dict:
         scenarios = [scenario_from_dict(p.scenario) for p in task_plans]
         t1 = clock()
         result = task.simulate(scenarios, seeds=[p.noise_seed for p in task_plans],
-                               record_interval_s=campaign.record_interval_s, groups=campaign.groups, pool=RECORDS)
+                               record_interval_s=campaign.record_interval_s, groups=campaign.groups, pool=records())
         t2 = clock()
         image = build_shard(result, task_plans, fingerprint=campaign.fingerprint, dtype=campaign.dtype,
                             groups=campaign.groups)

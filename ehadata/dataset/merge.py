@@ -49,8 +49,11 @@ def _header(paths: Sequence[Path]):
     n_slots = 1
     for path in paths:
         with open_file(path, "r") as f:
-            here = {name: (spec_from_attr(f[name].attrs["spec"]), f[name].dtype, f[name].shape[2:])
-                    for name in f if "spec" in f[name].attrs}
+            here = {}
+            for name, dset in f.items():  # each object opened once: an h5py lookup costs tens of us
+                spec = dset.attrs.get("spec")
+                if spec is not None:
+                    here[name] = (spec_from_attr(spec), dset.dtype, dset.shape[2:])
             if specs is None:
                 specs, time_s, versions = here, f["time"][()], text(f.attrs["versions"])
             if here != specs:

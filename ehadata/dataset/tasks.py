@@ -16,6 +16,7 @@ streaming, with :func:`batch_runs`).
 
 from __future__ import annotations
 
+import threading
 from array import array
 from collections.abc import Callable, Iterable, Iterator, Sequence
 from dataclasses import dataclass
@@ -39,8 +40,8 @@ class Task:
         Run indices, increasing.
     simulate : callable
         The simulator, ``simulate(scenarios, *, seeds, record_interval_s, groups, pool)``
-        (:func:`ehadata.simulation.simulate`; ``pool`` is the process's
-        :class:`~ehadata.simulation.records.RecordPool`).
+        (:func:`ehadata.simulation.simulate`; ``pool`` is the thread's
+        :class:`~ehadata.simulation.records.RecordPool`, :func:`records`).
     """
 
     campaign: Campaign
@@ -61,9 +62,18 @@ class Task:
 
 #: The planner of the last campaign a process planned (a worker serves one campaign).
 _PLANNER: list[Planner] = []
-#: The record arrays of a process's tasks, reused from task to task (each result is encoded as
-#: a shard before the next task is simulated); released by :func:`release_records`.
-RECORDS = RecordPool()
+#: The record arrays of a thread's tasks, reused from task to task (each result is encoded as a
+#: shard before the thread simulates its next task; a Dask worker runs tasks in several threads
+#: at once, each with its own pool); see :func:`records` and :func:`release_records`.
+_RECORDS = threading.local()
+
+
+def records() -> RecordPool:
+    """The calling thread's record pool for its tasks."""
+    pool = getattr(_RECORDS, "pool", None)
+    if pool is None:
+        pool = _RECORDS.pool = RecordPool()
+    return pool
 
 
 def _planner(campaign: Campaign) -> Planner:
@@ -147,13 +157,13 @@ def run_task(task: Task) -> tuple[str, int, bytes]:
     scenarios, plans = zip(*(planner.planned(i) for i in task.runs))
     campaign = task.campaign
     result = task.simulate(list(scenarios), seeds=[p.noise_seed for p in plans],
-                           record_interval_s=campaign.record_interval_s, groups=campaign.groups, pool=RECORDS)
+                           record_interval_s=campaign.record_interval_s, groups=campaign.groups, pool=records())
     image = build_shard(result, plans, fingerprint=campaign.fingerprint, dtype=campaign.dtype,
                         groups=campaign.groups)
     return task.shard, len(task.runs), image
 
 
 def release_records() -> None:
-    """Release this process's task record arrays (:data:`RECORDS`), e.g. once a generation that
-    ran its tasks in this process is done."""
-    RECORDS.clear()
+    """Release the calling thread's task record arrays (:func:`records`), e.g. once a generation
+    that ran its tasks in this thread is done."""
+    records().clear()
