@@ -8,7 +8,9 @@ The on-disk protocol, for an output ``OUT.h5``:
 2. ``OUT.h5.parts/`` is created with ``campaign.toml`` (the campaign text);
 3. each task's shard is published atomically in ``OUT.h5.parts/`` as it completes;
 4. the free space is checked against the shards' size, and the shards are merged into
-   ``OUT.h5.tmp``, whose attribute ``complete = 1`` is written last; it is then validated;
+   ``OUT.h5.tmp``, whose attribute ``complete = 1`` is written last; it is then validated
+   (:func:`~ehadata.dataset.validate.validate_dataset` with ``decode=False``: every check, the
+   signals' chunks against their stored Fletcher-32 without decoding them);
 5. ``OUT.h5.parts/`` is removed, then ``OUT.h5.tmp`` is renamed to ``OUT.h5``.
 
 A killed generator leaves ``OUT.h5`` absent, and ``resume=True`` picks up from whatever
@@ -20,7 +22,9 @@ an uninterrupted generation with any number of workers or executor.
 
 Memory does not grow with the number of runs but by 8 bytes a run for the task layout and
 what the merge needs for the label columns: the coordinator validates every run and keeps
-only its index; each task's runs are planned again where the task runs.
+only its index; each task's runs are planned again where the task runs. A worker (a thread of
+a Dask worker) reuses one set of record arrays for its tasks (:func:`ehadata.dataset.tasks.records`),
+the size of its largest task's, and keeps it until it ends.
 """
 
 from __future__ import annotations
