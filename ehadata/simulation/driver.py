@@ -109,14 +109,17 @@ def _run_inputs(batch, seeds, order) -> RunInputs:
 
 
 def _records(n, n_rec, n_log, every_run_faulty, pool) -> Records:
-    def new(kind, shape, dtype=np.float64, populate=True):
-        return record_array(shape, dtype, populate) if pool is None else pool.array(kind, shape, dtype, populate)
+    def new(kind, shape, dtype=np.float64, populate=True, zeroed=False):
+        if pool is None:
+            return record_array(shape, dtype, populate)
+        return pool.array(kind, shape, dtype, populate, zeroed)
 
+    # every record of every run is written but the ground truth of fault-free runs and after a divergence
     return Records(
         state=new("state", (n, n_rec, 3)), measured=new("measured", (n, n_rec, 3)),
         command=new("command", (n, n_rec)), reference=new("reference", (n, n_rec)),
-        truth_magnitude=new("truth_magnitude", (n, n_rec, 6), populate=every_run_faulty),
-        truth_active=new("truth_active", (n, n_rec, 6), np.int8, populate=every_run_faulty),
+        truth_magnitude=new("truth_magnitude", (n, n_rec, 6), populate=every_run_faulty, zeroed=True),
+        truth_active=new("truth_active", (n, n_rec, 6), np.int8, populate=every_run_faulty, zeroed=True),
         log=new("log", (n, n_rec, n_log)),
         status=np.zeros(n, dtype=np.int8), reason=np.zeros(n, dtype=np.int8), diverged_at_s=np.zeros(n))
 

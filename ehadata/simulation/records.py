@@ -127,10 +127,12 @@ class RecordPool:
 
     A batch's record arrays are a few MB a run; on fresh pages every first write is a page fault
     (3-5 ms of system time per 30 s run recorded at 1 kHz). A pool keeps one buffer per record
-    kind and hands out its first rows, zero-filled like a fresh array, so a process that
-    simulates batch after batch (a generator's worker) faults its pages in once. A buffer is
-    replaced only when a batch needs more runs, other records per run or another type, so the
-    memory is that of the largest batch, whatever the number of batches.
+    kind and hands out its first rows, so a process that simulates batch after batch (a
+    generator's worker) faults its pages in once. Rows are zero-filled like a fresh array,
+    except for the kinds the loop writes in full (``zeroed=False``: every record of every run,
+    NaN after a divergence). A buffer is replaced only when a batch needs more runs, other
+    records per run or another type, so the memory is that of the largest batch, whatever the
+    number of batches.
 
     The arrays of a result simulated with a pool (its ``signals``) are views of the pool's
     buffers: the next call with the same pool overwrites them. Use a pool only where each
@@ -140,13 +142,15 @@ class RecordPool:
     def __init__(self) -> None:
         self._buffers: dict[str, np.ndarray] = {}
 
-    def array(self, kind: str, shape, dtype=np.float64, populate=True) -> np.ndarray:
-        """A zero-filled array of ``shape`` for the records ``kind`` (as :func:`record_array`)."""
+    def array(self, kind: str, shape, dtype=np.float64, populate=True, zeroed=True) -> np.ndarray:
+        """An array of ``shape`` for the records ``kind`` (as :func:`record_array`), zero-filled if
+        ``zeroed`` or new."""
         dtype = np.dtype(dtype)
         buf = self._buffers.get(kind)
         if buf is not None and buf.dtype == dtype and buf.shape[1:] == tuple(shape[1:]) and buf.shape[0] >= shape[0]:
             rows = buf[:shape[0]]
-            rows.fill(0)
+            if zeroed:
+                rows.fill(0)
             return rows
         self._buffers.pop(kind, None)  # released before its replacement is allocated
         buf = record_array(shape, dtype, populate)

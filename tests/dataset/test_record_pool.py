@@ -32,9 +32,9 @@ def _snapshot(result):
 def test_pooled_records_equal_fresh_ones_and_reuse_one_buffer_per_kind():
     campaign, batches = _batches()
     pool = RecordPool()
-    # the first batch diverges (its later records are NaN); the last reuses rows of the second,
-    # where faulty runs wrote their ground truth
-    limits = [Limits(position_m=1e-4), Limits(), Limits()]
+    # the first and last batches diverge (their later records are NaN); the last reuses rows of
+    # the second, where every record was written and faulty runs wrote their ground truth
+    limits = [Limits(position_m=1e-4), Limits(), Limits(position_m=2e-4)]
     held, statuses = [], []
     for (scenarios, seeds), limit in zip(batches, limits):
         kwargs = dict(seeds=seeds, record_interval_s=campaign.record_interval_s, limits=limit)
@@ -46,7 +46,8 @@ def test_pooled_records_equal_fresh_ones_and_reuse_one_buffer_per_kind():
         np.testing.assert_array_equal(pooled[1], fresh[1])
         statuses.append(pooled[1])
         held.append({kind: buf for kind, buf in pool._buffers.items()})
-    assert np.all(statuses[0] == STATUS_DIVERGED) and not np.any(statuses[2] == STATUS_DIVERGED)
+    assert np.all(statuses[0] == STATUS_DIVERGED) and np.all(statuses[2] == STATUS_DIVERGED)
+    assert not np.any(statuses[1] == STATUS_DIVERGED)
     # the 12-run batch replaced the 5-run buffers; the 3-run batch took the first rows of those
     assert all(held[2][kind] is held[1][kind] for kind in held[1])
     assert all(buf.shape[0] == 12 for buf in held[2].values())
