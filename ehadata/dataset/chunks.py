@@ -155,7 +155,7 @@ def write_signal(dset: h5py.Dataset, data: np.ndarray) -> None:
     if data.shape != dset.shape or dset.chunks != (1,) + dset.shape[1:]:
         raise ValueError(f"write_signal needs data of the dataset's shape {dset.shape} and one run per chunk; "
                          f"got data {data.shape}, chunks {dset.chunks}")
-    rows = data.reshape(data.shape[0], -1)  # a view, strided if data is (a signal's column of the records)
+    rows = data.reshape(data.shape[0], -1)  # a view (strided where data is a column of the records)
     stored = np.empty(rows.shape[1], dset.dtype)
     words = stored.view(f"u{stored.dtype.itemsize}")
     shuffled = np.empty(stored.nbytes, np.uint8)
