@@ -8,7 +8,9 @@ The on-disk protocol, for an output ``OUT.h5``:
 2. ``OUT.h5.parts/`` is created with ``campaign.toml`` (the campaign text);
 3. each task's shard is published atomically in ``OUT.h5.parts/`` as it completes;
 4. the free space is checked against the shards' size, and the shards are merged into
-   ``OUT.h5.tmp``, whose attribute ``complete = 1`` is written last; it is then validated;
+   ``OUT.h5.tmp``, whose attribute ``complete = 1`` is written last; it is then validated
+   (:func:`~ehadata.dataset.validate.validate_dataset` with ``decode=False``: every check, the
+   signals' chunks against their stored Fletcher-32 without decoding them);
 5. ``OUT.h5.parts/`` is removed, then ``OUT.h5.tmp`` is renamed to ``OUT.h5``.
 
 A killed generator leaves ``OUT.h5`` absent, and ``resume=True`` picks up from whatever
@@ -20,7 +22,9 @@ an uninterrupted generation with any number of workers or executor.
 
 Memory does not grow with the number of runs but by 8 bytes a run for the task layout and
 what the merge needs for the label columns: the coordinator validates every run and keeps
-only its index; each task's runs are planned again where the task runs.
+only its index; each task's runs are planned again where the task runs. A worker (a thread of
+a Dask worker) reuses one set of record arrays for its tasks (:func:`ehadata.dataset.tasks.records`),
+the size of its largest task's, and keeps it until it ends.
 """
 
 from __future__ import annotations
@@ -45,7 +49,7 @@ from ehadata.dataset.merge_process import run_merge, write_failure
 from ehadata.dataset.progress import Progress
 from ehadata.dataset.schema import SCHEMA, SCHEMA_VERSION, creation_date, open_file
 from ehadata.dataset.shards import TEMP_PREFIX, check_shard, fsync_directory, publish_shard, shard_name
-from ehadata.dataset.tasks import Task, TaskLayout, batch_runs, run_task
+from ehadata.dataset.tasks import Task, TaskLayout, batch_runs, release_records, run_task
 from ehadata.dataset.validate import DAMAGE, validate_dataset
 from ehadata.errors import ConfigError, DatasetError, ResourceError
 from ehadata.execution import available_cpus, check_workers, make_executor
@@ -311,7 +315,7 @@ def _merge(layout: _Layout, parts: Path, output: Path, campaign: Campaign, strea
     except BaseException:
         temp.unlink(missing_ok=True)
         raise
-    problems = validate_dataset(temp)
+    problems = validate_dataset(temp, decode=False)
     if problems:
         temp.unlink(missing_ok=True)
         raise DatasetError(f"the merged file {temp} does not validate ({problems[0]}); the shards are kept "
@@ -389,7 +393,10 @@ def generate(campaign: Campaign, output: str | Path, *, workers: int | None = 1,
         # connect first: a wrong --dask address must fail before anything is written
         with make_executor(workers=max(1, min(workers, len(todo))), dask_address=dask_address) as executor:
             _prepare_parts(parts, campaign)
-            _simulate(planner, layout, todo, done, parts, simulate=simulate, stream=stream, executor=executor)
+            try:
+                _simulate(planner, layout, todo, done, parts, simulate=simulate, stream=stream, executor=executor)
+            finally:
+                release_records()  # the record arrays of tasks run in this process (workers = 1)
         _merge(layout, parts, output, campaign, stream)
         _publish_file(temp_path(output), output, parts)
     return GenerationSummary(output=output, n_runs=campaign.n_runs, simulated=campaign.n_runs - done,
