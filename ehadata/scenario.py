@@ -8,7 +8,7 @@ Every field carries its unit in its name. The top level::
     sensors = "ideal"                 # preset name or table (ehadata.sensors)
     seed = 0                          # noise seed, an integer >= 0
     sample_time_s = 2e-4              # controller sample time T_s (default: the controller's)
-    plant_step_s = 1e-4               # RK4 plant step h; T_s / h must be an integer
+    plant_step_s = 1e-4               # RK4 plant step h; T_s / h must be an integer (default: the controller's)
     leakage_plant_step_s = 5e-5       # plant step over samples where a leakage is present
     u_max_v = 10.0                    # valve command saturation [DEF-1]
     reference = "ch4"                 # or a table (ehadata.references.Reference); closed loop only
@@ -145,7 +145,7 @@ def scenario_from_dict(d: dict, *, source: str = "<dict>") -> Scenario:
         controller = cls.from_options(gains)
     ts = check.real("sample_time_s", d.get("sample_time_s", cls.default_sample_time_s), low=1e-6,
                     high=min(0.1, duration))
-    h = check.real("plant_step_s", d.get("plant_step_s", min(DEFAULT_PLANT_STEP_S, ts)), low=1e-7, high=ts)
+    h = check.real("plant_step_s", d.get("plant_step_s", min(cls.default_plant_step_s, ts)), low=1e-7, high=ts)
     h_leak = check.real("leakage_plant_step_s", d.get("leakage_plant_step_s", min(DEFAULT_LEAKAGE_PLANT_STEP_S, h)),
                         low=1e-7, high=h)
     for step_field, step in (("plant_step_s", h), ("leakage_plant_step_s", h_leak)):

@@ -34,3 +34,24 @@ def test_open_loop_matches_radau(with_fault):
     if with_fault:
         healthy = simulate(scenario_from_dict({**sc.to_dict(), "faults": []}))
         assert np.max(np.abs(healthy["load_pressure_pa"][0] - ref[:, 2])) > 5e3   # 6.8 kPa: 5x the tolerance
+
+
+def test_chapter4_default_step_along_the_loop_matches_radau():
+    """The chapter-4 default plant step (one RK4 step per sample), healthy, fed the chapter-4
+    loop's commands: within 0.1 um and 0.1 kPa of Radau, the bound a default step must meet."""
+    loop = scenario_from_dict({"duration_s": 0.5, "controller": "ch4-proposed", "disturbance": "light",
+                               "reference": "ch4"})
+    u = simulate(loop)["valve_voltage_v"][0]
+    replay = scenario_from_dict({
+        "duration_s": loop.duration_s, "controller": "open-loop", "disturbance": "light",
+        "plant_step_s": loop.plant_step_s,
+        "valve_voltage": {"kind": "sampled", "time_s": list(np.arange(u.size) * loop.sample_time_s),
+                          "voltage_v": list(u)}})
+    res = simulate(replay)
+    x = np.stack([res["position_m"][0], res["velocity_m_s"][0], res["load_pressure_pa"][0]], axis=1)
+    ref = radau_open_loop(replay, res["valve_voltage_v"][0])
+    err = np.abs(x - ref).max(axis=0)
+    print(f"chapter-4 step {loop.plant_step_s:g} s: {err[0] * 1e6:.4f} um, {err[2] / 1e3:.4f} kPa")
+    assert loop.n_substeps == 1
+    assert err[0] <= 0.1e-6 and err[2] <= 0.1e3
+    assert np.ptp(ref[:, 0]) > 1e-3 and np.max(np.abs(ref[:, 2])) > 1e5   # the rod moves against a load

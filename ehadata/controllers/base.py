@@ -150,6 +150,8 @@ class Controller(ABC):
         Layout of the state vector (for inspection and tests).
     default_sample_time_s : float
         Controller sample time T_s used when the scenario does not set one.
+    default_plant_step_s : float
+        RK4 plant step used when the scenario does not set one (at most T_s; docs/model.md §8).
     lane_kernel : numba dispatcher or None
         The optional block form of :meth:`kernel` (module docstring).
     """
@@ -159,6 +161,7 @@ class Controller(ABC):
     signals: ClassVar[tuple[SignalSpec, ...]] = ()
     state_names: ClassVar[tuple[str, ...]] = ()
     default_sample_time_s: ClassVar[float] = 2e-4
+    default_plant_step_s: ClassVar[float] = 1e-4
     lane_kernel: ClassVar = None
 
     @staticmethod
