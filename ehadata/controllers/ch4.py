@@ -56,8 +56,8 @@ class Ch4Controller(Controller):
     family: ClassVar[str] = "ch4"
     signals: ClassVar[tuple[SignalSpec, ...]] = FRONT_END_SIGNALS
     default_sample_time_s: ClassVar[float] = 2e-4
-    #: One RK4 step per sample: along the loop's commands it stays within 0.01 kPa of Radau on
-    #: a healthy plant (tests/test_physics.py); a leakage still takes the finer leakage step.
+    #: One RK4 step per sample, the largest step within the accuracy bound of a default step
+    #: (docs/model.md §8); samples with a leakage take the finer leakage step.
     default_plant_step_s: ClassVar[float] = 2e-4
 
     def __post_init__(self) -> None:
