@@ -9,7 +9,7 @@ Every field carries its unit in its name. The top level::
     seed = 0                          # noise seed, an integer >= 0
     sample_time_s = 2e-4              # controller sample time T_s (default: the controller's)
     plant_step_s = 1e-4               # RK4 plant step h; T_s / h must be an integer (default: the controller's)
-    leakage_plant_step_s = 5e-5       # plant step over samples where a leakage is present
+    leakage_plant_step_s = 3.125e-6   # finest step where a leakage is present: plant_step_s / 2^j (default / 32)
     u_max_v = 10.0                    # valve command saturation [DEF-1]
     reference = "ch4"                 # or a table (ehadata.references.Reference); closed loop only
     valve_voltage = {...}             # open loop only (ehadata.controllers.open_loop)
@@ -42,9 +42,13 @@ from ehadata.tomlfiles import check_strings, parse, read_text
 REFERENCE_PRESETS = {"ch4": CH4_REFERENCE, "ch5": CH5_REFERENCE, "ch6-case1": CH6_CASE1_REFERENCE,
                      "ch6-case2": CH6_CASE2_REFERENCE, "zero": Reference()}
 DEFAULT_PLANT_STEP_S = 1e-4
-#: Plant step while a leakage fault is present: the sqrt-like orifice law is locally stiff
-#: near P_L = 0 (slope C_t/sqrt(p_tr)), and RK4 at 1e-4 s loses its accuracy there (docs/model.md §11).
-DEFAULT_LEAKAGE_PLANT_STEP_S = 5e-5
+#: The finest plant step while a leakage is present, as a power-of-two division of the plant step:
+#: the sqrt-like orifice law is steep near P_L = 0 (slope C_t/sqrt(p_tr), unbounded for p_tr = 0),
+#: and RK4 at the regular step loses its accuracy there; samples take the finer steps only
+#: where |P_L| is small (docs/model.md §11).
+DEFAULT_LEAKAGE_STEP_DIVISIONS = 32
+#: The largest power-of-two division of the plant step allowed for ``leakage_plant_step_s``.
+MAX_LEAKAGE_STEP_DIVISIONS = 1024
 TOP_LEVEL = ("duration_s", "controller", "disturbance", "sensors", "seed", "sample_time_s", "plant_step_s",
              "leakage_plant_step_s",
              "u_max_v", "reference", "valve_voltage", "gains", "plant", "initial_state", "faults")
@@ -64,7 +68,7 @@ class Scenario:
     seed: int = 0
     sample_time_s: float = 2e-4
     plant_step_s: float = DEFAULT_PLANT_STEP_S
-    leakage_plant_step_s: float = DEFAULT_LEAKAGE_PLANT_STEP_S
+    leakage_plant_step_s: float = DEFAULT_PLANT_STEP_S / DEFAULT_LEAKAGE_STEP_DIVISIONS
     u_max_v: float = 10.0
     initial: tuple[float, float, float] | None = None
     source: dict = field(default_factory=dict, compare=False, repr=False)
@@ -81,7 +85,8 @@ class Scenario:
 
     @property
     def n_leak_substeps(self) -> int:
-        """Plant steps per controller sample while a leakage is present."""
+        """The most plant steps per controller sample while a leakage is present,
+        ``sample_time_s / leakage_plant_step_s`` (docs/model.md §11)."""
         return int(round(self.sample_time_s / self.leakage_plant_step_s))
 
     @property
@@ -146,8 +151,13 @@ def scenario_from_dict(d: dict, *, source: str = "<dict>") -> Scenario:
     ts = check.real("sample_time_s", d.get("sample_time_s", cls.default_sample_time_s), low=1e-6,
                     high=min(0.1, duration))
     h = check.real("plant_step_s", d.get("plant_step_s", min(cls.default_plant_step_s, ts)), low=1e-7, high=ts)
-    h_leak = check.real("leakage_plant_step_s", d.get("leakage_plant_step_s", min(DEFAULT_LEAKAGE_PLANT_STEP_S, h)),
-                        low=1e-7, high=h)
+    h_leak = check.real("leakage_plant_step_s", d.get("leakage_plant_step_s", h / DEFAULT_LEAKAGE_STEP_DIVISIONS),
+                        low=1e-9, high=h)
+    divisions = h / h_leak
+    if abs(divisions - round(divisions)) > 1e-9 * divisions or round(divisions) & (round(divisions) - 1) \
+            or round(divisions) > MAX_LEAKAGE_STEP_DIVISIONS:
+        raise bad_value("leakage_plant_step_s", f"plant_step_s / 2^j with 2^j <= {MAX_LEAKAGE_STEP_DIVISIONS} "
+                        f"(plant_step_s = {h})", h_leak)
     for step_field, step in (("plant_step_s", h), ("leakage_plant_step_s", h_leak)):
         ratio = ts / step
         if abs(ratio - round(ratio)) > 1e-9 * ratio:

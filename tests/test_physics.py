@@ -16,19 +16,30 @@ EXAMPLE = Path(__file__).resolve().parents[1] / "generators" / "examples" / "ope
 DURATION_S = {True: 0.5, False: 0.25}
 
 
-@pytest.mark.parametrize("with_fault", [True, False], ids=["leakage", "healthy"])
-def test_open_loop_matches_radau(with_fault):
+@pytest.mark.parametrize("with_fault, orifice_transition_pa", [(True, None), (True, 0.0), (False, None)],
+                         ids=["leakage", "leakage-exact-sqrt", "healthy"])
+def test_open_loop_matches_radau(with_fault, orifice_transition_pa):
+    """The default steps (the state-dependent leakage step where the leakage is present) within
+    0.1 um and 0.1 kPa of Radau, with the package's orifice law and with the thesis's exact
+    square root (``orifice_transition_pa = 0``, whose slope at P_L = 0 is unbounded)."""
     sc = load_scenario(EXAMPLE)
-    sc = scenario_from_dict({**sc.to_dict(), "duration_s": DURATION_S[with_fault],
-                             **({} if with_fault else {"faults": []})})
+    d = {**sc.to_dict(), "duration_s": DURATION_S[with_fault], **({} if with_fault else {"faults": []})}
+    if orifice_transition_pa is not None:
+        d["plant"] = {**d.get("plant", {}), "orifice_transition_pa": orifice_transition_pa}
+    sc = scenario_from_dict(d)
+    assert sc.true_plant.orifice_transition_pa == (1e3 if orifice_transition_pa is None else 0.0)
     res = simulate(sc)
     x = np.stack([res["position_m"][0], res["velocity_m_s"][0], res["load_pressure_pa"][0]], axis=1)
     ref = radau_open_loop(sc, res["valve_voltage_v"][0])
     pos_err = np.max(np.abs(x[:, 0] - ref[:, 0]))
     p_err = np.max(np.abs(x[:, 2] - ref[:, 2]))
-    print(f"fault={with_fault}: max position error {pos_err*1e6:.4f} um, max pressure error {p_err/1e3:.4f} kPa")
-    assert pos_err <= 1e-6
-    assert p_err <= 1e3
+    print(f"fault={with_fault}, p_tr={sc.true_plant.orifice_transition_pa}: max position error "
+          f"{pos_err*1e6:.4f} um, max pressure error {p_err/1e3:.4f} kPa")
+    assert pos_err <= 0.1e-6
+    assert p_err <= 0.1e3
+    if orifice_transition_pa == 0.0:   # the bound can fail: the regular step alone misses it by far
+        coarse = simulate(scenario_from_dict({**d, "leakage_plant_step_s": sc.plant_step_s}))
+        assert np.max(np.abs(coarse["load_pressure_pa"][0] - ref[:, 2])) > 1e3
     # the comparison is not vacuous: the run moves and builds pressure, and the leakage shows
     assert np.ptp(ref[:, 0]) > 1e-3 and np.max(np.abs(ref[:, 2])) > 5e4
     if with_fault:

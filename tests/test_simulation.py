@@ -210,6 +210,8 @@ def test_record_interval_and_groups():
     ({"sample_time_s": 3e-4}, "sample_time_s"),
     ({"plant_step_s": 3e-5}, "plant_step_s"),
     ({"plant_step_s": 1e-3}, "plant_step_s"),
+    ({"plant_step_s": 1e-4, "leakage_plant_step_s": 1e-4 / 3}, "leakage_plant_step_s"),
+    ({"plant_step_s": 1e-4, "leakage_plant_step_s": 1e-4 / 2048}, "leakage_plant_step_s"),
     ({"duration_s": -1.0}, "duration_s"),
     ({"controller": "ch9"}, "controller"),
     ({"gains": {"bandwidth_rad_s": -40.0}}, "gains.bandwidth_rad_s"),

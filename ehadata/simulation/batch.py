@@ -41,7 +41,7 @@ from ehadata.faults import FT_KIND, FT_P0, KIND_SENSOR
 from ehadata.plant import (DP_FW, DP_QW, actuator_faults, disturbance_column, forcing, plant_column, plant_rhs,
                            segment_switches)
 from ehadata.references import reference_derivatives
-from ehadata.simulation.lanes import (BLOCK, L_CWL, L_CWQ, L_GO, L_H, L_N, L_HK, L_RCL, L_RCQ, L_RSL, L_RSQ,
+from ehadata.simulation.lanes import (BLOCK, L_CWL, L_CWQ, L_GO, L_H, L_N, L_HK, L_PPREV, L_RCL, L_RCQ, L_RSL, L_RSQ,
                                       L_SPLIT, L_SWL, L_SWQ, L_TC, L_TM, L_U, L_X1, L_X2, L_X3, N_LANE, fault_values,
                                       measure, rk4_lanes, step_spans)
 from ehadata.simulation.noise import noise_and_quantise
@@ -105,7 +105,8 @@ class LoopSettings(NamedTuple):
     sample_time_s : float
         Controller sample time T_s.
     n_substeps, n_leak_substeps : int
-        Plant steps per sample, normally and where a leakage is present.
+        Plant steps per sample, normally and at most where a leakage is present
+        (``n_substeps`` times a power of two; :func:`ehadata.simulation.steps.plan_steps`).
     record_every : int
         Samples per record.
     u_max_v : float
@@ -231,7 +232,7 @@ class Block(NamedTuple):
     buf: np.ndarray         # (R_LOG + L, CHUNK, nl) buffered records
     last_rec: np.ndarray    # (nl,) int64 each run's last recorded sample
     has_sensor: np.ndarray  # (nl,) bool: the run has a sensor fault
-    rot: np.ndarray         # (8, nl) half-step rotations of the forcing, regular and leakage step
+    rot: np.ndarray         # (4 (j_max + 1), nl) half-step rotations of the forcing, at T_s / (n_substeps 2^j)
     u_prev: np.ndarray      # (nl,) the command held over the last sample
 
 
@@ -268,8 +269,17 @@ def _new_block(batch, b0, b1):
         np.zeros((N_LANE, BLOCK)), inp.noise_state[b0:b1].copy(), np.zeros(nl, dtype=np.int64),
         np.ones(nl, dtype=np.bool_), np.zeros(nl, dtype=np.int64), np.empty(nl),
         np.empty((R_LOG + n_log, CHUNK, nl)), np.full(nl, -1, dtype=np.int64), np.zeros(nl, dtype=np.bool_),
-        np.empty((8, nl)), np.zeros(nl))
+        np.empty((4 * (leak_levels(cfg) + 1), nl)), np.zeros(nl))
     return blk
+
+
+@nb.njit(cache=True, inline="always")
+def leak_levels(cfg):
+    """``j_max``: a leakage sample takes at most ``n_substeps 2^j_max = n_leak_substeps`` steps."""
+    j = 0
+    while cfg.n_substeps * 2 ** j < cfg.n_leak_substeps:
+        j += 1
+    return j
 
 
 @nb.njit(cache=True, error_model="numpy")
@@ -281,7 +291,7 @@ def _start_block(batch, b0, b1):
     blk = _new_block(batch, b0, b1)
     inp, cfg, rec = batch.inputs, batch.settings, batch.records
     ls, dp, sp, q = blk.ls, blk.dp, blk.sp, blk.q
-    ts, n_sub, n_sub_leak = cfg.sample_time_s, cfg.n_substeps, cfg.n_leak_substeps
+    ts, n_sub = cfg.sample_time_s, cfg.n_substeps
     n_ev = inp.events.shape[1]
     draws = three = noisy = any_sensor = any_actuator = False
     shared_ref = True
@@ -289,6 +299,7 @@ def _start_block(batch, b0, b1):
         r = b0 + l
         ls[L_X1, l], ls[L_X2, l], ls[L_X3, l] = inp.initial_state[r, 0], inp.initial_state[r, 1], \
             inp.initial_state[r, 2]
+        ls[L_PPREV, l] = ls[L_X3, l]
         while q[l] < n_ev and inp.events[r, q[l]] <= 0.0:
             q[l] += 1
         blk.next_ev[l] = inp.events[r, q[l]] if q[l] < n_ev else np.inf
@@ -305,8 +316,8 @@ def _start_block(batch, b0, b1):
                 any_sensor = True
             else:
                 any_actuator = True
-        for j in range(2):
-            hj = ts / (n_sub if j == 0 else n_sub_leak)
+        for j in range(blk.rot.shape[0] // 4):
+            hj = ts / (n_sub * 2 ** j)
             blk.rot[4 * j, l] = math.sin(0.5 * dp[DP_FW, l] * hj)
             blk.rot[4 * j + 1, l] = math.cos(0.5 * dp[DP_FW, l] * hj)
             blk.rot[4 * j + 2, l] = math.sin(0.5 * dp[DP_QW, l] * hj)
@@ -442,7 +453,7 @@ def _advance_plant(k, t, t_end, cfg, ls, pp, dp, fts, rot, sf, has_sensor, q, ne
     """Step 4: the plant of every run over ``[t, t_end)`` with the command held; finer steps
     under leakage; the samples an event splits integrated run by run."""
     nl = sf.shape[0]
-    n_max = plan_steps(ls, fts, dp, rot, t, t_end, cfg.sample_time_s, cfg.n_substeps, cfg.n_leak_substeps)
+    n_max = plan_steps(ls, fts, dp, pp, rot, t, t_end, cfg.sample_time_s, cfg.n_substeps, rot.shape[0] // 4 - 1)
     if k % ANCHOR_EVERY == 0:
         for l in range(nl):
             ls[L_SWL, l], ls[L_CWL, l] = math.sin(dp[DP_FW, l] * t), math.cos(dp[DP_FW, l] * t)

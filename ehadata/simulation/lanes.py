@@ -35,11 +35,12 @@ BLOCK = 32
 #: whether an event splits the sample, the current step's start, length, midpoint and whether
 #: it is taken, the fault values C_t, nu, zeta at the step's start, midpoint and end, and the
 #: RK4 stages' scratch: the stage point (3 rows), the weighted sum of the slopes (3), the forcing
-#: at the midpoint (2) and the friction's tanh at the stage point.
+#: at the midpoint (2) and the friction's tanh at the stage point; then, for the step planning, the
+#: load pressure at the previous sample's start and the sample's largest leakage coefficient.
 (L_X1, L_X2, L_X3, L_U, L_SWL, L_CWL, L_SWQ, L_CWQ, L_RSL, L_RCL, L_RSQ, L_RCQ, L_N, L_HK, L_SPLIT,
  L_TC, L_H, L_TM, L_GO, L_F) = range(20)
-L_XS, L_ACC, L_FEM, L_TANH = L_F + 9, L_F + 12, L_F + 15, L_F + 17
-N_LANE = L_TANH + 1
+L_XS, L_ACC, L_FEM, L_TANH, L_PPREV, L_CT = L_F + 9, L_F + 12, L_F + 15, L_F + 17, L_F + 18, L_F + 19
+N_LANE = L_CT + 1
 
 
 @intrinsic

@@ -2,8 +2,10 @@
 steps, the one-run integration of a sample that an event splits, and divergence.
 
 The plant is integrated over each controller sample ``[t_k, t_k + T_s)`` with the command held,
-in ``n`` RK4 steps of ``T_s / n``: ``n = n_substeps`` normally, ``n_leak_substeps`` over a sample
-in which a leakage (fault or disturbance) is present (:func:`plan_steps`). A fault onset or
+in ``n`` RK4 steps of ``T_s / n``: ``n = n_substeps`` normally and, over a sample in which a
+leakage (fault or disturbance) is present, ``n_substeps 2^j`` with ``j`` chosen from the run's
+load pressure, fine only where the orifice law is steep (:func:`leak_level`), up to
+``n_leak_substeps`` (:func:`plan_steps`). A fault onset or
 end or a disturbance switch (:func:`events`) that falls inside a sample splits the step that
 contains it, so that no RK4 step straddles a discontinuity; such a sample is integrated for
 its run alone (:func:`split_sample`), the others in lock-step (:mod:`ehadata.simulation.lanes`).
@@ -18,10 +20,10 @@ import numba as nb
 import numpy as np
 
 from ehadata import compilation  # noqa: F401  (interleaves the loops compiled below; see ehadata.compilation)
-from ehadata.faults import FT_END, FT_KIND, FT_ONSET, KIND_LEAKAGE
-from ehadata.plant import DP_F0, DP_FA, DP_LEAK, DP_LEAK_START, DP_QA, PP_PS, forcing, rk4_step
-from ehadata.simulation.lanes import (BLOCK, L_HK, L_N, L_RCL, L_RCQ, L_RSL, L_RSQ, L_X1, L_X2, L_X3, flat_view,
-                                      rotate)
+from ehadata.faults import FT_END, FT_KIND, FT_ONSET, FT_P0, KIND_LEAKAGE
+from ehadata.plant import DP_F0, DP_FA, DP_LEAK, DP_LEAK_START, DP_QA, PP_K4, PP_PS, PP_PTR, forcing, rk4_step
+from ehadata.simulation.lanes import (BLOCK, L_CT, L_HK, L_N, L_PPREV, L_RCL, L_RCQ, L_RSL, L_RSQ, L_X1, L_X2, L_X3,
+                                      flat_view, rotate)
 from ehadata.simulation.sensor_faults import sensor_fault_step
 
 #: Divergence codes of :func:`divergence`, as the result's ``divergence_reason`` strings.
@@ -64,29 +66,58 @@ def events(sc) -> np.ndarray:
     return np.array(sorted(t for t in times if 0.0 < t < sc.duration_s))
 
 
+#: The leakage step's bound on ``h |d q'/d P_L|``, the step times the pressure equation's local
+#: rate through the orifice flow (3.8) at the sample's smallest expected |P_L| (:func:`leak_level`).
+LEAK_RATE_STEP = 2.0
+
+
+@nb.njit(cache=True, inline="always", error_model="numpy")
+def leak_level(p, p_prev, ct, k4, p_tr, h, j_max):
+    """The leakage step's level ``j`` (the sample in ``2^j`` steps of the regular step ``h``):
+    the smallest ``j <= j_max`` at which ``(h / 2^j) k4 dq/dP`` stays within
+    :data:`LEAK_RATE_STEP`, ``q = ct P (P^2 + p_tr^2)^(-1/4)`` (3.8) taken at the sample's smallest
+    expected |P_L|, ``|p|`` less twice the last sample's change ``|p - p_prev|``.
+
+    The orifice law is steep only near P_L = 0 (its slope ``ct / sqrt(p_tr)`` there, unbounded
+    for the exact square root, ``p_tr = 0``), so the step is fine only where |P_L| is small; a
+    non-finite rate (``P = p_tr = 0``) takes ``j_max``."""
+    pe = max(abs(p) - 2.0 * abs(p - p_prev), 0.0)
+    d = pe * pe + p_tr * p_tr
+    rate = h * k4 * ct * (0.5 * pe * pe + p_tr * p_tr) / (d * math.sqrt(math.sqrt(d)))
+    j = 0
+    while j < j_max and not rate <= LEAK_RATE_STEP:
+        rate *= 0.5
+        j += 1
+    return j
+
+
 @nb.njit(cache=True, error_model="numpy")
-def plan_steps(ls, fts, dp, rot, t, t_end, ts, n_sub, n_sub_leak):
-    """Every run's number and length of plant steps over [t, t_end): finer steps where a
-    leakage (fault or disturbance) is present anywhere in the sample. Returns the maximum."""
+def plan_steps(ls, fts, dp, pp, rot, t, t_end, ts, n_sub, j_max):
+    """Every run's number and length of plant steps over [t, t_end): ``n_sub`` steps, or
+    ``n_sub 2^j`` (:func:`leak_level`, at most ``2^j_max``) where a leakage (fault or disturbance)
+    is present anywhere in the sample, and the forcing's rotations for that step (rows ``4 j`` to
+    ``4 j + 3`` of ``rot``). Returns the maximum number of steps."""
     f = flat_view(ls)
     nl = dp.shape[1]
     for l in range(nl):
-        f[L_N * BLOCK + l] = 1.0 if dp[DP_LEAK, l] != 0.0 and t_end > dp[DP_LEAK_START, l] else 0.0
+        f[L_CT * BLOCK + l] = dp[DP_LEAK, l] if t_end > dp[DP_LEAK_START, l] else 0.0
     for i in range(fts.shape[0]):
         for l in range(nl):
             leak = fts[i, FT_KIND, l] == KIND_LEAKAGE and t_end > fts[i, FT_ONSET, l] and t < fts[i, FT_END, l]
-            f[L_N * BLOCK + l] = 1.0 if leak else f[L_N * BLOCK + l]
+            f[L_CT * BLOCK + l] += fts[i, FT_P0, l] if leak else 0.0
     n_max = 0.0
+    h = ts / n_sub
     for l in range(nl):
-        fine = f[L_N * BLOCK + l] != 0.0
-        n = float(n_sub_leak) if fine else float(n_sub)
-        regular = n == n_sub
+        p, ct = f[L_X3 * BLOCK + l], f[L_CT * BLOCK + l]
+        j = leak_level(p, f[L_PPREV * BLOCK + l], ct, pp[PP_K4, l], pp[PP_PTR, l], h, j_max) if ct != 0.0 else 0
+        f[L_PPREV * BLOCK + l] = p
+        n = float(n_sub * 2 ** j)
         f[L_N * BLOCK + l] = n
         f[L_HK * BLOCK + l] = ts / n
-        f[L_RSL * BLOCK + l] = rot[0, l] if regular else rot[4, l]
-        f[L_RCL * BLOCK + l] = rot[1, l] if regular else rot[5, l]
-        f[L_RSQ * BLOCK + l] = rot[2, l] if regular else rot[6, l]
-        f[L_RCQ * BLOCK + l] = rot[3, l] if regular else rot[7, l]
+        f[L_RSL * BLOCK + l] = rot[4 * j, l]
+        f[L_RCL * BLOCK + l] = rot[4 * j + 1, l]
+        f[L_RSQ * BLOCK + l] = rot[4 * j + 2, l]
+        f[L_RCQ * BLOCK + l] = rot[4 * j + 3, l]
         n_max = max(n_max, n)
     return int(n_max)
 
