@@ -41,8 +41,8 @@ class PlantParameters:
         Pressure p_tr [Pa] of the laminar-turbulent transition of the leakage-fault orifice
         (docs/model.md §11): the fault flow is ``C_t P_L (P_L^2 + p_tr^2)^(-1/4)``, which equals the
         thesis law ``C_t sqrt|P_L| sgn(P_L)`` (3.8) for ``|P_L| >> p_tr``. ``0`` gives the
-        thesis-exact law, whose infinite slope at ``P_L = 0`` costs the fixed-step integrator
-        its order: use a plant step of 2.5e-5 s or less with it. Default 1 kPa, which changes
+        thesis-exact law, whose infinite slope at ``P_L = 0`` the simulator meets with its
+        finest leakage step near ``P_L = 0`` (docs/model.md §11). Default 1 kPa, which changes
         the fault flow by less than 0.3 % above 0.1 bar.
     """
 
