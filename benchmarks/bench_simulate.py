@@ -8,8 +8,8 @@ core of the machine (process pool). Numba compilation is done (and cached) befor
 
 The same timing is repeated on the thesis's two chapter-4 scenarios (C4-S1 healthy and C4-S2,
 the leakage fault from 6 s; ideal sensors), batches of ``--runs`` copies of each, for
-orientation: the leakage fault makes the plant take its finer step (docs/model.md §11) over 80 % of
-C4-S2, which costs most of the difference between the two.
+orientation: over 80 % of C4-S2 the leakage fault makes the plant evaluate the orifice flow and
+the fault's time course at every step, and take finer steps near P_L = 0 (docs/model.md §11).
 
 The naive baseline is the same loop as the thesis's Simulink model is usually rebuilt in
 Python: the controller stepped in Python and the plant integrated by scipy ``solve_ivp``
