@@ -19,7 +19,7 @@ import sys
 import tempfile
 from pathlib import Path
 
-__version__ = "0.5.0"
+__version__ = "0.6.0"
 
 __all__ = ["__version__", "open_dataset", "numba_cache_dir", "compiled_sources"]
 
