@@ -13,9 +13,9 @@ of a shared machine does not distort):
 
 * **bare**: each task is ``simulate(...)`` with the generator's arguments on fresh record
   arrays (as a user calls it), and nothing else;
-* **generate**: :func:`ehadata.dataset.generate`, which adds planning, shard encoding in the
-  workers, sending the shard images back, publishing them (write, fsync, rename), the merge
-  and its fsyncs, and the check of the merged file; its workers reuse their record arrays
+* **generate**: :func:`ehadata.dataset.generate`, which adds planning, shard encoding and
+  publishing (write, fsync, rename) in the workers, the merge and its fsyncs, and the check of
+  the merged file; its workers reuse their record arrays
   from task to task (:class:`ehadata.simulation.records.RecordPool`), which saves the page
   faults of fresh ones.
 
@@ -27,7 +27,7 @@ overhead is the ratio of the medians. One warm-up call compiles the simulator (o
 ``--breakdown`` then runs the generator's task function (:func:`ehadata.dataset.tasks.run_task`)
 part by part, task by task, in one fresh process and prints the CPU time of each part (imports,
 planning, loading the compiled code, scenario parsing, simulation on the reused record arrays,
-shard encoding, pickling the image as the pool does, publishing it), of the merge and of the
+shard encoding, publishing it), of the merge and of the
 merged file's check, and prints that process's peak RSS after the first two tasks and after all of them (memory per worker
 must not grow with the number of runs).
 """
@@ -37,7 +37,6 @@ from __future__ import annotations
 import argparse
 import io
 import multiprocessing
-import pickle
 import re
 import resource
 import statistics
@@ -113,7 +112,7 @@ def breakdown(text: str, tmp: str) -> dict:
              groups=campaign.groups)
     times["start-up (first simulate call: loading the compiled code)"] = clock() - t0
     rss = {"after start-up": _max_rss_mb()}
-    for key in ("scenarios", "simulate", "build_shard", "pickle image", "publish_shard"):
+    for key in ("scenarios", "simulate", "build_shard", "publish_shard"):
         times[key] = 0.0
     for i, task in enumerate(tasks):
         t0 = clock()
@@ -127,13 +126,11 @@ def breakdown(text: str, tmp: str) -> dict:
                             groups=campaign.groups)
         del result
         t3 = clock()
-        image = pickle.loads(pickle.dumps((task.shard, image), protocol=pickle.HIGHEST_PROTOCOL))[1]
-        t4 = clock()
         publish_shard(parts, task.shard, image)
-        t5 = clock()
+        t4 = clock()
         del image
-        for key, dt in zip(("scenarios", "simulate", "build_shard", "pickle image", "publish_shard"),
-                           (t1 - t0, t2 - t1, t3 - t2, t4 - t3, t5 - t4)):
+        for key, dt in zip(("scenarios", "simulate", "build_shard", "publish_shard"),
+                           (t1 - t0, t2 - t1, t3 - t2, t4 - t3)):
             times[key] += dt
         if i == 1:
             rss["after 2 tasks"] = _max_rss_mb()

@@ -6,7 +6,8 @@ The on-disk protocol, for an output ``OUT.h5``:
 1. every run is planned and validated before anything is written, and the job's disk,
    memory and planning time are estimated and checked (:mod:`~ehadata.budget`);
 2. ``OUT.h5.parts/`` is created with ``campaign.toml`` (the campaign text);
-3. each task's shard is published atomically in ``OUT.h5.parts/`` as it completes;
+3. each task's shard is published atomically in ``OUT.h5.parts/`` as it completes (by the local
+   worker that simulated it, or by the coordinator for a Dask worker);
 4. the free space is checked against the shards' size, and the shards are merged into
    ``OUT.h5.tmp``, whose attribute ``complete = 1`` is written last; it is then validated
    (:func:`~ehadata.dataset.validate.validate_dataset` with ``decode=False``: every check, the
@@ -48,11 +49,11 @@ from ehadata.dataset.merge import temp_path
 from ehadata.dataset.merge_process import run_merge, write_failure
 from ehadata.dataset.progress import Progress
 from ehadata.dataset.schema import SCHEMA, SCHEMA_VERSION, creation_date, open_file
-from ehadata.dataset.shards import TEMP_PREFIX, check_shard, fsync_directory, publish_shard, shard_name
-from ehadata.dataset.tasks import Task, TaskLayout, batch_runs, release_records, run_task
+from ehadata.dataset.shards import TEMP_PREFIX, check_shard, fsync_directory, shard_name
+from ehadata.dataset.tasks import Task, TaskLayout, batch_runs, publish, release_records, run_task
 from ehadata.dataset.validate import DAMAGE, validate_dataset
 from ehadata.errors import ConfigError, DatasetError, ResourceError
-from ehadata.execution import available_cpus, check_workers, make_executor
+from ehadata.execution import DaskExecutor, available_cpus, check_workers, make_executor
 
 #: Runs planned before the job is estimated (the first one, which warms caches, is not timed).
 PROBE_RUNS = 33
@@ -257,7 +258,7 @@ def _prepare_parts(parts: Path, campaign: Campaign) -> None:
     except OSError as exc:
         raise ConfigError(f"cannot create {parts} ({exc.strerror})") from None
     if not (parts / MANIFEST).exists():
-        _publish(parts, MANIFEST, (_manifest_header() + campaign.text).encode("utf-8"))
+        publish(parts, MANIFEST, (_manifest_header() + campaign.text).encode("utf-8"))
     for stale in parts.glob(f"{TEMP_PREFIX}*"):
         stale.unlink()
 
@@ -276,25 +277,19 @@ def _todo(layout: _Layout, parts: Path, campaign: Campaign, resume: bool) -> tup
     return np.array(todo, dtype=np.int64), done
 
 
-def _publish(parts: Path, name: str, image: bytes) -> None:
-    """Publish a shard (or the manifest), translating a failed write."""
-    try:
-        publish_shard(parts, name, image)
-    except OSError as exc:
-        failure = write_failure(exc, parts / name, len(image))
-    else:
-        return
-    (parts / f"{TEMP_PREFIX}{name}").unlink(missing_ok=True)
-    raise failure
-
-
 def _simulate(planner: Planner, layout: _Layout, todo: np.ndarray, done: int, parts: Path, *,
               simulate: Callable, stream: TextIO, executor) -> None:
-    """Simulate and publish the ``todo`` tasks (``done`` runs have their shards already)."""
-    tasks = (Task(campaign=planner.campaign, runs=layout.tasks[int(k)], simulate=simulate) for k in todo)
+    """Simulate and publish the ``todo`` tasks (``done`` runs have their shards already).
+
+    Local workers publish their shards themselves; Dask workers' shards are published here.
+    """
+    publish_to = None if isinstance(executor, DaskExecutor) else parts
+    tasks = (Task(campaign=planner.campaign, runs=layout.tasks[int(k)], simulate=simulate, publish_to=publish_to)
+             for k in todo)
     with Progress(len(planner), label="simulate", done=done, stream=stream) as progress:
         for name, n_runs, image in executor.map_unordered(run_task, tasks):
-            _publish(parts, name, image)
+            if image is not None:
+                publish(parts, name, image)
             progress.update(n_runs)
 
 

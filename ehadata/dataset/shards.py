@@ -1,9 +1,10 @@
 """Shards: the runs of one task in a small HDF5 file, published atomically.
 
 A generation writes ``OUT.h5.parts/shard-<first>-<last>.h5`` per task. A shard is built in
-memory (HDF5 core driver) where the task ran, so that workers need no shared file system,
-and the coordinator publishes it: write to a temporary name, flush, fsync, ``os.replace``,
-fsync the directory. A shard therefore exists completely or not at all, and a killed
+memory (HDF5 core driver) where the task ran and published by the worker itself when it runs on
+the coordinator's machine, or sent back to the coordinator, which publishes it, when it does not
+(a Dask worker needs no shared file system): write to a temporary name, flush, fsync,
+``os.replace``, fsync the directory. A shard therefore exists completely or not at all, and a killed
 generator never damages a published one.
 
 A shard holds the ``run`` indices, the ``time`` grid, every stored signal (same dtype,

@@ -11,20 +11,30 @@ coordinator keeps 8 bytes a run, whatever the number of runs, and the planning o
 shared by its workers; the coordinator only validates every run first (and batches them,
 streaming, with :func:`batch_runs`).
 
+A local worker (a task with :attr:`Task.publish_to`) publishes its shard itself
+(:func:`publish`: write, fsync, rename, as the coordinator would), so that the shard's image
+(about 0.6 MB a run) is not pickled and sent back; a Dask worker, which may not share the
+coordinator's file system, returns the image for the coordinator to publish. A worker process
+runs BLAS in one thread (:func:`run_task`): a task's linear algebra is on small matrices, where
+further threads only spin, and the workers already fill the cores.
+
 :func:`run_task` is what a worker executes: it must stay importable and picklable.
 """
 
 from __future__ import annotations
 
+import multiprocessing
 import threading
 from array import array
 from collections.abc import Callable, Iterable, Iterator, Sequence
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 
 from ehadata.campaign import Campaign, Planner, RunPlan
-from ehadata.dataset.shards import build_shard, shard_name
+from ehadata.dataset.merge_process import write_failure
+from ehadata.dataset.shards import TEMP_PREFIX, build_shard, publish_shard, shard_name
 from ehadata.simulation.records import RecordPool
 
 
@@ -42,11 +52,15 @@ class Task:
         The simulator, ``simulate(scenarios, *, seeds, record_interval_s, groups, pool)``
         (:func:`ehadata.simulation.simulate`; ``pool`` is the thread's
         :class:`~ehadata.simulation.records.RecordPool`, :func:`records`).
+    publish_to : Path or None
+        The shard directory, where the task publishes its shard itself (a worker on the
+        coordinator's machine); None: :func:`run_task` returns the shard's image instead.
     """
 
     campaign: Campaign
     runs: tuple[int, ...]
     simulate: Callable
+    publish_to: Path | None = None
 
     @property
     def shard(self) -> str:
@@ -151,8 +165,35 @@ def make_tasks(campaign: Campaign, plans: Sequence[RunPlan], simulate: Callable)
     return tuple(Task(campaign=campaign, runs=runs, simulate=simulate) for runs in layout)
 
 
-def run_task(task: Task) -> tuple[str, int, bytes]:
-    """Plan and simulate a task and encode it as a shard; return ``(shard name, runs, file image)``."""
+def publish(parts: Path, name: str, image: bytes) -> None:
+    """Publish a shard (or another file of the shard directory) atomically as ``parts/name``.
+
+    Raises
+    ------
+    ResourceError
+        The disk is full or the file exceeds a size limit (nothing is left under ``name``
+        or its temporary name).
+    DatasetError
+        Another failed write (likewise).
+    """
+    try:
+        publish_shard(parts, name, image)
+    except OSError as exc:
+        failure = write_failure(exc, parts / name, len(image))
+    else:
+        return
+    (parts / f"{TEMP_PREFIX}{name}").unlink(missing_ok=True)
+    raise failure
+
+
+def run_task(task: Task) -> tuple[str, int, bytes | None]:
+    """Plan and simulate a task and encode it as a shard; return ``(shard name, runs, file image)``.
+
+    With :attr:`Task.publish_to` the shard is published there (:func:`publish`) and the image
+    returned is None. In a worker process (not the coordinator), BLAS runs in one thread.
+    """
+    if multiprocessing.parent_process() is not None:
+        _one_blas_thread()
     planner = _planner(task.campaign)
     scenarios, plans = zip(*(planner.planned(i) for i in task.runs))
     campaign = task.campaign
@@ -160,7 +201,22 @@ def run_task(task: Task) -> tuple[str, int, bytes]:
                            record_interval_s=campaign.record_interval_s, groups=campaign.groups, pool=records())
     image = build_shard(result, plans, fingerprint=campaign.fingerprint, dtype=campaign.dtype,
                         groups=campaign.groups)
-    return task.shard, len(task.runs), image
+    if task.publish_to is None:
+        return task.shard, len(task.runs), image
+    publish(task.publish_to, task.shard, image)
+    return task.shard, len(task.runs), None
+
+
+#: The BLAS thread limit of a worker process, once set (kept for the process's life).
+_BLAS_LIMIT: list = []
+
+
+def _one_blas_thread() -> None:
+    """Limit the BLAS libraries loaded in this process to one thread, once."""
+    if not _BLAS_LIMIT:
+        from threadpoolctl import threadpool_limits
+
+        _BLAS_LIMIT.append(threadpool_limits(limits=1, user_api="blas"))
 
 
 def release_records() -> None:
