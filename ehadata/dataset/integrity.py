@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+from collections.abc import Mapping
 
 import h5py
 import numpy as np
@@ -62,6 +63,25 @@ def _object_digest(obj, *, values: bool) -> str:
     return h.hexdigest()
 
 
+def written_digest(attributes: Mapping[str, object], *, dtype: np.dtype | None = None,
+                   shape: tuple[int, ...] = (), values: np.ndarray | None = None) -> str:
+    """The digest :func:`metadata_digests` gives an object, from what its writer wrote.
+
+    ``attributes`` are the values written (text as the encoded bytes of
+    :func:`~ehadata.dataset.schema.set_text`), but the undigested ones; ``dtype`` and
+    ``shape`` those of a variable (None for the root); ``values`` its values, for every
+    variable but the signals. A writer that keeps what it wrote thus needs not read it back.
+    """
+    h = hashlib.sha256()
+    if dtype is not None:
+        h.update(f"{np.dtype(dtype).str}{tuple(shape)}".encode("utf-8"))
+    for key in sorted(attributes):
+        _feed(h, key, attributes[key])
+    if values is not None:
+        _feed(h, "values", values)
+    return h.hexdigest()
+
+
 def _first_line(exc: BaseException) -> str:
     return str(exc).strip("'\"").splitlines()[0] if str(exc) else type(exc).__name__
 
@@ -79,9 +99,13 @@ def metadata_digests(f: h5py.File) -> dict[str, str]:
     return out
 
 
-def write_digest(f: h5py.File) -> None:
-    """Store :data:`DIGEST_ATTRIBUTE` (call it once everything else but ``complete`` is written)."""
-    objects = metadata_digests(f)
+def write_digest(f: h5py.File, objects: dict[str, str] | None = None) -> None:
+    """Store :data:`DIGEST_ATTRIBUTE` (call it once everything else but ``complete`` is written).
+
+    ``objects``: the digests of :func:`metadata_digests`, in its order, when the writer made
+    them from what it wrote (:func:`written_digest`); None: they are read from the file.
+    """
+    objects = metadata_digests(f) if objects is None else objects
     set_text(f, DIGEST_ATTRIBUTE, json.dumps({"objects": objects, "sha256": _objects_digest(objects)},
                                              separators=(",", ":")))
 

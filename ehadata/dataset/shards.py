@@ -26,10 +26,11 @@ import numpy as np
 
 from ehadata.campaign import RunPlan
 from ehadata.dataset.chunks import write_signal
-from ehadata.dataset.integrity import metadata_problems, storage_problems, write_digest
+from ehadata.dataset.integrity import ROOT, metadata_problems, storage_problems, write_digest, written_digest
 from ehadata.dataset.labels import run_labels
 from ehadata.dataset.schema import (LABELS, RESERVED, SCHEMA, SCHEMA_VERSION, create_signal, create_strings,
-                                    creation_date, filters, open_file, set_text, signal_dtype, spec_to_attr,
+                                    creation_date, filters, open_file, set_attribute, set_text, signal_dtype,
+                                    spec_to_attr,
                                     text, versions)
 from ehadata.errors import DatasetError
 from ehadata.result import SimulationResult
@@ -72,14 +73,16 @@ def build_shard(result: SimulationResult, plans: Sequence[RunPlan], *, fingerpri
     """
     f = open_file(f"shard-{plans[0].index}", "w", driver="core", backing_store=False)
     try:
-        set_text(f, "schema", SCHEMA)
-        f.attrs["schema_version"] = np.int32(SCHEMA_VERSION)
-        set_text(f, "kind", SHARD_KIND)
-        set_text(f, "campaign_sha256", fingerprint)
-        set_text(f, "versions", versions())
-        set_text(f, "date_created", creation_date())
-        f.create_dataset("run", data=np.array([p.index for p in plans], dtype=np.int64))
-        f.create_dataset("time", data=np.asarray(result.time_s, dtype=np.float64))
+        root = {"schema": SCHEMA, "schema_version": np.int32(SCHEMA_VERSION), "kind": SHARD_KIND,
+                "campaign_sha256": fingerprint, "versions": versions(), "date_created": creation_date()}
+        for key, value in root.items():
+            set_attribute(f, key, value)
+        # the metadata digest, made from what is written here (equal to reading it back)
+        objects = {ROOT: written_digest({k: _as_written(v) for k, v in root.items()})}
+        for name, values in (("run", np.array([p.index for p in plans], dtype=np.int64)),
+                             ("time", np.asarray(result.time_s, dtype=np.float64))):
+            f.create_dataset(name, data=values)
+            objects[name] = written_digest({}, dtype=values.dtype, shape=values.shape, values=values)
         for name, spec in result.specs.items():
             if spec.group not in groups:
                 continue
@@ -87,22 +90,35 @@ def build_shard(result: SimulationResult, plans: Sequence[RunPlan], *, fingerpri
                 raise DatasetError(f"signal {name!r} has the name of a label or dimension; "
                                    f"reserved: {', '.join(RESERVED)}")
             data = np.asarray(result.signals[name])
-            dset = create_signal(f, spec, data.shape, signal_dtype(data, dtype))
+            stored = signal_dtype(data, dtype)
+            dset = create_signal(f, spec, data.shape, stored)
             write_signal(dset, data)
-            set_text(dset, "spec", spec_to_attr(spec))
+            spec_text = spec_to_attr(spec)
+            set_text(dset, "spec", spec_text)
+            # the attributes of create_signal, and the spec
+            attributes = {"units": spec.unit, "long_name": spec.description, "group": spec.group,
+                          "spec": spec_text}
+            objects[name] = written_digest({k: _as_written(v) for k, v in attributes.items()}, dtype=stored,
+                                           shape=data.shape)
         labels = run_labels(plans, result)
         for column in LABELS:
             values = labels[column.name]
             if column.kind == "str":
-                create_strings(f, column.name, values)
+                dset = create_strings(f, column.name, values)
             else:
-                f.create_dataset(column.name, data=values, chunks=values.shape, **filters())
-        write_digest(f)
+                dset = f.create_dataset(column.name, data=values, chunks=values.shape, **filters())
+            objects[column.name] = written_digest({}, dtype=dset.dtype, shape=values.shape, values=values)
+        write_digest(f, objects)
         f.attrs["complete"] = np.int8(1)
         f.flush()
         return f.id.get_file_image()
     finally:
         f.close()
+
+
+def _as_written(value):
+    """An attribute value as :func:`~ehadata.dataset.schema.set_attribute` stores it (text as UTF-8 bytes)."""
+    return value.encode("utf-8") if isinstance(value, str) else value
 
 
 def publish_shard(directory: Path, name: str, image: bytes) -> Path:

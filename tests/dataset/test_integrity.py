@@ -3,6 +3,8 @@ files of the older schema, and variables that read other files' bytes."""
 
 from __future__ import annotations
 
+import io
+import json
 import shutil
 import struct
 
@@ -13,6 +15,7 @@ import pytest
 import ehadata
 from ehadata.campaign import campaign_from_text, plan_runs
 from ehadata.dataset import validate_dataset
+from ehadata.dataset.integrity import DIGEST_ATTRIBUTE, metadata_digests
 from ehadata.dataset.schema import signal_names
 from ehadata.dataset.shards import check_shard, publish_shard
 from ehadata.dataset.tasks import make_tasks, run_task
@@ -202,3 +205,12 @@ def test_check_shard_verifies_the_digest_and_refuses_external_storage(tmp_path):
         n, shape=shape, dtype=dtype, external=[(str(raw), 0, h5py.h5f.UNLIMITED)]))
     problems = check_shard(external, fingerprint=campaign.fingerprint, runs=task.runs)
     assert len(problems) == 1 and "'valve_voltage_v' uses HDF5 external storage" in problems[0]
+
+
+def test_a_shards_digest_made_from_what_was_written_equals_the_one_read_back(tmp_path):
+    campaign = campaign_from_text(TINY)
+    for task in make_tasks(campaign, plan_runs(campaign), simulate=simulate):  # every label kind and fault count
+        _, _, image = run_task(task)
+        with h5py.File(io.BytesIO(image), "r") as f:
+            stored = json.loads(f.attrs[DIGEST_ATTRIBUTE])["objects"]
+            assert list(stored.items()) == list(metadata_digests(f).items())

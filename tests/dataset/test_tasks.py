@@ -12,7 +12,7 @@ from ehadata.dataset.tasks import make_tasks, run_task
 from ehadata.errors import DatasetError
 from ehadata.execution import ProcessExecutor
 from ehadata.simulation import simulate
-from tests.dataset.conftest import TINY
+from .conftest import TINY
 
 
 @pytest.fixture(scope="module")
