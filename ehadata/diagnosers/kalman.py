@@ -55,10 +55,12 @@ References
 from __future__ import annotations
 
 import math
+import warnings
 
 import numba as nb
 import numpy as np
 from filterpy.kalman import ExtendedKalmanFilter, MerweScaledSigmaPoints, UnscentedKalmanFilter
+from scipy.linalg import LinAlgWarning
 
 from ehadata import compilation  # noqa: F401  (interleaves the loops compiled below; see ehadata.compilation)
 from ehadata.diagnosers.base import Diagnoser, hold
@@ -203,12 +205,17 @@ class _PlantEKF(ExtendedKalmanFilter):
 
 
 def end_at_invalid_covariance(nu: np.ndarray, S: np.ndarray, hph: np.ndarray) -> np.ndarray:
-    """End each run at its first step whose innovation covariance is non-finite or singular.
+    """End each run at its first step whose innovation covariance is non-finite or not
+    numerically positive definite.
 
-    Such a step has no NIS (``nu^T S^-1 nu`` is undefined): like a failed filter update it
-    ends the run, so ``nu``, ``S`` and ``hph`` are set to NaN, in place, from that step on,
-    and the run's score is NaN from there (the invalid tail of the evaluation). Singular
-    means ``det S == 0`` in numpy's LU factorisation, the one of ``np.linalg.solve``.
+    Such a step has no meaningful NIS (``nu^T S^-1 nu`` is undefined or all rounding error):
+    like a failed filter update it ends the run, so ``nu``, ``S`` and ``hph`` are set to NaN,
+    in place, from that step on, and the run's score is NaN from there (the invalid tail of the
+    evaluation). Not positive definite means a diagonal entry ``<= 0``, or, for ``S`` scaled to a
+    unit diagonal (``D^-1/2 S D^-1/2``, so that the test does not depend on the channels'
+    units), a smallest eigenvalue of at most ``m * eps`` times the largest (eps of float64): a
+    condition number beyond what double precision resolves. Exactly singular and indefinite
+    ``S`` are included.
 
     Parameters
     ----------
@@ -226,7 +233,13 @@ def end_at_invalid_covariance(nu: np.ndarray, S: np.ndarray, hph: np.ndarray) ->
     ran = np.all(np.isfinite(nu), axis=2)
     finite = np.all(np.isfinite(S), axis=(2, 3))
     Sf = np.where((ran & finite)[..., None, None], S, np.eye(m))
-    invalid = ran & (~finite | (np.linalg.det(Sf) == 0.0))
+    d = np.diagonal(Sf, axis1=2, axis2=3)
+    positive = np.all(d > 0.0, axis=2)
+    scale = 1.0 / np.sqrt(np.where(positive[..., None], d, 1.0))
+    C = 0.5 * (Sf + np.swapaxes(Sf, 2, 3)) * scale[..., :, None] * scale[..., None, :]
+    lam = np.linalg.eigvalsh(C)   # ascending
+    definite = positive & (lam[..., 0] > m * np.finfo(float).eps * np.abs(lam[..., -1]))
+    invalid = ran & (~finite | ~definite)
     first = np.where(invalid.any(axis=1), np.argmax(invalid, axis=1), n_steps)
     tail = np.arange(n_steps)[None, :] >= first[:, None]
     nu[tail] = np.nan
@@ -356,28 +369,31 @@ class _KalmanBase(Diagnoser):
         n_good = np.where(good.all(axis=1), at.size, np.argmin(good, axis=1))
         P0 = np.diag([1e-2, 1.0, 1e-2, 1e4, 1e2])
         sel = np.ix_(idx, idx)
-        for r in range(n_runs):
-            if n_good[r] == 0:
-                continue
-            sc = runs.scenario(r)
-            plant = self.plant if self.plant is not None else sc.plant
-            c = _model_constants(plant)
-            y0 = np.zeros(N_X)
-            y0[:3] = sc.initial_state() * STATE_SCALE[:3]
-            f = self._make_filter(c, dt, nsub, H)
-            f.x, f.P, f.Q, f.R = y0, P0.copy(), Q, R
-            # the initial state is given: no innovation at the first step
-            nu[r, 0] = 0.0
-            S[r, 0] = R
-            hph[r, 0] = 0.0
-            u_r, z_r = u_held[r], zs[r]
-            for j in range(1, int(n_good[r])):
-                # predict over the previous interval with its held command
-                if not (self._predict(f, float(u_r[j - 1])) and self._update(f, z_r[j], H)):
-                    break
-                nu[r, j] = f.y
-                S[r, j] = f.S
-                hph[r, j] = f.P_prior[sel]
+        # steps whose S is too ill-conditioned to invert (scipy warns on each) are ended below
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", LinAlgWarning)
+            for r in range(n_runs):
+                if n_good[r] == 0:
+                    continue
+                sc = runs.scenario(r)
+                plant = self.plant if self.plant is not None else sc.plant
+                c = _model_constants(plant)
+                y0 = np.zeros(N_X)
+                y0[:3] = sc.initial_state() * STATE_SCALE[:3]
+                f = self._make_filter(c, dt, nsub, H)
+                f.x, f.P, f.Q, f.R = y0, P0.copy(), Q, R
+                # the initial state is given: no innovation at the first step
+                nu[r, 0] = 0.0
+                S[r, 0] = R
+                hph[r, 0] = 0.0
+                u_r, z_r = u_held[r], zs[r]
+                for j in range(1, int(n_good[r])):
+                    # predict over the previous interval with its held command
+                    if not (self._predict(f, float(u_r[j - 1])) and self._update(f, z_r[j], H)):
+                        break
+                    nu[r, j] = f.y
+                    S[r, j] = f.S
+                    hph[r, j] = f.P_prior[sel]
         end_at_invalid_covariance(nu, S, hph)
         return nu, S, hph, at
 

@@ -103,3 +103,19 @@ def test_a_ukf_whose_prediction_fails_ends_the_run(runs, monkeypatch):
     monkeypatch.setattr(kalman._MerwePoints, "sigma_points", failing)
     s = d.score(runs.subset([0]))
     assert np.isfinite(s[0, 100:300]).all() and np.isnan(s[0, 301:]).all()
+
+
+def test_an_ill_conditioned_covariance_ends_the_run_but_badly_scaled_units_do_not():
+    """A covariance whose correlation matrix is singular to double precision ends the run; a
+    well-correlated covariance in wildly different units (1e-10 against 1e10) does not."""
+    nu, S, hph = _innovations(n_runs=3, n_steps=6)
+    ref = Ekf._nis(nu, S)
+    r = np.nextafter(1.0, 0.0)                                                  # correlation 1 - 1.1e-16
+    S[0, 2] = np.array([[1.0, r, 0.0], [r, 1.0, 0.0], [0.0, 0.0, 1.0]])         # condition 1.8e16
+    S[1] = np.diag([1e-10, 1.0, 1e10])                                          # fine, only units
+    S[2, 4, 0, 0] = -1.0                                                        # negative variance
+    assert np.isfinite(np.linalg.det(S[0, 2])) and np.linalg.det(S[0, 2]) != 0.0
+    first = end_at_invalid_covariance(nu, S, hph)
+    assert first.tolist() == [2, 6, 4]
+    np.testing.assert_array_equal(Ekf._nis(nu, S)[0, :2], ref[0, :2])
+    assert np.isfinite(Ekf._nis(nu, S)[1]).all()
