@@ -42,8 +42,8 @@ from ehadata.plant import (DP_FW, DP_QW, actuator_faults, disturbance_column, fo
                            segment_switches)
 from ehadata.references import reference_derivatives
 from ehadata.simulation.lanes import (BLOCK, L_CWL, L_CWQ, L_GO, L_H, L_N, L_HK, L_PPREV, L_RCL, L_RCQ, L_RSL, L_RSQ,
-                                      L_SPLIT, L_SWL, L_SWQ, L_TC, L_TM, L_U, L_X1, L_X2, L_X3, N_LANE, fault_values,
-                                      measure, rk4_lanes, step_spans)
+                                      L_SPLIT, L_SWL, L_SWQ, L_TC, L_TM, L_U, L_X1, L_X2, L_X3, N_LANE, any_leakage,
+                                      fault_values, measure, rk4_lanes, rk4_lanes_dry, step_spans)
 from ehadata.simulation.noise import noise_and_quantise
 from ehadata.simulation.records import CHUNK, R_LOG, R_REF, R_U, R_X, R_Y, flush_records, record_truth
 from ehadata.simulation.sensor_faults import sensor_fault_step
@@ -331,8 +331,12 @@ def _start_block(batch, b0, b1):
 
 
 @nb.njit(cache=True, inline="always", error_model="numpy")
-def _measure(ls, y_l, sf, has_sensor, faults, n_faults, b0, rng, sp, any_sensor, noisy, draws, three):
-    """Step 1: ``y = Q(x + f_s + noise)`` (6.2) of every run of the block into ``y_l``."""
+def _measure(ls, y_l, sf, has_sensor, faults, n_faults, b0, any_sensor):
+    """Step 1 but the noise: ``x + f_s`` (6.2) of every run of the block into ``y_l``.
+
+    Inlined, and it calls nothing (the loop calls :func:`~ehadata.simulation.noise.noise_and_quantise`
+    after it): the array arguments of an inlined function are new references, which numba
+    removes again only where no call lies between."""
     measure(ls, y_l)
     if any_sensor:
         for l in range(y_l.shape[1]):
@@ -341,8 +345,6 @@ def _measure(ls, y_l, sf, has_sensor, faults, n_faults, b0, rng, sp, any_sensor,
                 for i in range(n_faults[r]):
                     if faults[r, i, FT_KIND] == KIND_SENSOR:
                         y_l[int(faults[r, i, FT_P0]), l] += sf[l, i]
-    if noisy:
-        noise_and_quantise(y_l, rng, sp, draws, three)
 
 
 @nb.njit(cache=True, error_model="numpy")
@@ -437,7 +439,7 @@ def _split_samples(t, t_end, ls, pp, dp, q, next_ev, active, u_prev, sf, events,
             (ls[L_X1, l], ls[L_X2, l], ls[L_X3, l], q[l], ls[L_SWL, l], ls[L_CWL, l], ls[L_SWQ, l],
              ls[L_CWQ, l]) = split_sample(
                 t, t_end, int(ls[L_N, l]), ls[L_HK, l], ls[L_X1, l], ls[L_X2, l], ls[L_X3, l], u_prev[l],
-                plant_column(pp, l), disturbance_column(dp, l), faults[r], n_faults[r], events[r], q[l], sf[l],
+                plant_column(pp, l), disturbance_column(dp, l), faults, r, n_faults[r], events, q[l], sf, l,
                 ls[L_RSL, l], ls[L_RCL, l], ls[L_RSQ, l], ls[L_RCQ, l], ls[L_SWL, l], ls[L_CWL, l], ls[L_SWQ, l],
                 ls[L_CWQ, l])
         if next_ev[l] <= t_end:          # the next event after this sample
@@ -458,16 +460,35 @@ def _advance_plant(k, t, t_end, cfg, ls, pp, dp, fts, rot, sf, has_sensor, q, ne
         for l in range(nl):
             ls[L_SWL, l], ls[L_CWL, l] = math.sin(dp[DP_FW, l] * t), math.cos(dp[DP_FW, l] * t)
             ls[L_SWQ, l], ls[L_CWQ, l] = math.sin(dp[DP_QW, l] * t), math.cos(dp[DP_QW, l] * t)
-    _split_samples(t, t_end, ls, pp, dp, q, next_ev, active, u_prev, sf, events, faults, n_faults, b0)
+    due = False
+    for l in range(nl):
+        due = due or next_ev[l] <= t_end
+        ls[L_SPLIT, l] = 0.0
+    if due:     # only then: the inlined function's arrays cost reference counts (see any_leakage)
+        _split_samples(t, t_end, ls, pp, dp, q, next_ev, active, u_prev, sf, events, faults, n_faults, b0)
     for s_i in range(1, n_max + 1):
         step_spans(ls, nl, s_i, t, t_end)
         if any_actuator:
             fault_values(ls, fts)
         if any_sensor:
-            for l in range(nl):
-                if has_sensor[l] and ls[L_GO, l] != 0.0:
-                    sensor_fault_step(ls[L_TC, l], ls[L_H, l], ls[L_TM, l], sf[l], faults[b0 + l], n_faults[b0 + l])
-        rk4_lanes(ls, pp, dp)
+            sensor_fault_steps(ls, sf, has_sensor, faults, n_faults, b0)
+        if any_leakage(ls, dp):
+            rk4_lanes(ls, pp, dp)
+        else:
+            rk4_lanes_dry(ls, pp, dp)
+
+
+@nb.njit(cache=True, error_model="numpy")
+def sensor_fault_steps(ls, sf, has_sensor, faults, n_faults, b0):
+    """The sensor-fault states of every run of the block with a sensor fault that takes the
+    current plant step (:func:`~ehadata.simulation.sensor_faults.sensor_fault_step`).
+
+    A function of its own rather than a loop of :func:`_advance_plant`, so that the row views
+    ``sf[l]`` and ``faults[b0 + l]``, each of which takes and drops a reference to its array,
+    are made only for the runs that have a sensor fault."""
+    for l in range(sf.shape[0]):
+        if has_sensor[l] and ls[L_GO, l] != 0.0:
+            sensor_fault_step(ls[L_TC, l], ls[L_H, l], ls[L_TM, l], sf[l], faults[b0 + l], n_faults[b0 + l])
 
 
 @nb.njit(cache=True, error_model="numpy")
@@ -539,7 +560,9 @@ def simulation_loop(kernel, lane_kernel, batch):
             t = k * ts
             t_end = (k + 1) * ts
             jrec = k // rec_every
-            _measure(ls, y_l, sf, has_sensor, faults, n_faults, b0, rng, sp, any_sensor, noisy, draws, three)
+            _measure(ls, y_l, sf, has_sensor, faults, n_faults, b0, any_sensor)    # step 1: measurement
+            if noisy:
+                noise_and_quantise(y_l, rng, sp, draws, three)
             _reference(t, reference, b0, ref, ref_l, shared_ref)           # step 2: control
             if use_lanes:
                 lane_kernel(t, y_l, ref_l, u_prev, cp_l, cs_l, log_l, u_l)

@@ -214,36 +214,6 @@ def _last_stage_lanes(f, pp, dp, leaky):
 
 
 @nb.njit(cache=True, error_model="numpy")
-def _rk4_leaky(f, pp, dp):
-    """The four stages of :func:`rk4_lanes` with the orifice flow, each after its friction loop.
-
-    The stages are inlined here, one level deep: numba copies an inlined function's whole IR
-    into its caller, at a cost that grows with the square of the callee's size, so a function
-    that gathers inlined stages is itself called, not inlined."""
-    _friction_lanes(f, dp, True)
-    _first_stage_lanes(f, pp, dp, True)
-    _friction_lanes(f, dp, False)
-    _middle_stage_lanes(f, pp, dp, True, True)
-    _friction_lanes(f, dp, False)
-    _middle_stage_lanes(f, pp, dp, True, False)
-    _friction_lanes(f, dp, False)
-    _last_stage_lanes(f, pp, dp, True)
-
-
-@nb.njit(cache=True, error_model="numpy")
-def _rk4_dry(f, pp, dp):
-    """:func:`_rk4_leaky` without the orifice flow (3.8)."""
-    _friction_lanes(f, dp, True)
-    _first_stage_lanes(f, pp, dp, False)
-    _friction_lanes(f, dp, False)
-    _middle_stage_lanes(f, pp, dp, False, True)
-    _friction_lanes(f, dp, False)
-    _middle_stage_lanes(f, pp, dp, False, False)
-    _friction_lanes(f, dp, False)
-    _last_stage_lanes(f, pp, dp, False)
-
-
-@nb.njit(cache=True, inline="always", error_model="numpy")
 def rk4_lanes(ls, pp, dp):
     """One RK4 plant step of every run of the block that takes it (:func:`ehadata.plant.rk4_core`),
     the forcing sinusoids advanced to the step's midpoint and end by exact rotation
@@ -255,25 +225,58 @@ def rk4_lanes(ls, pp, dp):
     overlap two iterations; the short loops' iterations overlap. The arithmetic of each run is
     that of :func:`ehadata.plant.rk4_core`, in its order, so the same bits.
 
-    A block without a leakage in any run takes a copy of the stages without the orifice flow
-    (3.8): LLVM does not unswitch the loops on ``leaky`` by itself, and the vector loops would
-    compute the flow's two square roots and division in every stage and discard them. Both
-    copies do the same arithmetic on every run whose leakage is zero (the flow is skipped there
-    either way). docs/performance.md gives the measured gains.
-    """
+    The stages are inlined here, one level deep: numba copies an inlined function's whole IR
+    into its caller, at a cost that grows with the square of the callee's size, so a function
+    that gathers inlined stages is itself called, not inlined. A block without a leakage in
+    any run (:func:`any_leakage`) takes :func:`rk4_lanes_dry` instead."""
     f = flat_view(ls)  # flat, so that rows are a constant BLOCK apart and the loops vectorise
-    nl = pp.shape[1]
-    leaky = False
-    for l in range(nl):
-        leaky = leaky or dp[DP_LEAK, l] != 0.0 or f[L_F * BLOCK + l] != 0.0 or f[(L_F + 3) * BLOCK + l] != 0.0 \
-            or f[(L_F + 6) * BLOCK + l] != 0.0
-    if leaky:
-        _rk4_leaky(f, pp, dp)
-    else:
-        _rk4_dry(f, pp, dp)
+    _friction_lanes(f, dp, True)
+    _first_stage_lanes(f, pp, dp, True)
+    _friction_lanes(f, dp, False)
+    _middle_stage_lanes(f, pp, dp, True, True)
+    _friction_lanes(f, dp, False)
+    _middle_stage_lanes(f, pp, dp, True, False)
+    _friction_lanes(f, dp, False)
+    _last_stage_lanes(f, pp, dp, True)
 
 
 @nb.njit(cache=True, error_model="numpy")
+def rk4_lanes_dry(ls, pp, dp):
+    """:func:`rk4_lanes` without the orifice flow (3.8), for a block without a leakage.
+
+    LLVM does not unswitch the loops on ``leaky`` by itself, and the vector loops would compute
+    the flow's two square roots and division in every stage and discard them. Both copies do
+    the same arithmetic on every run whose leakage is zero (the flow is skipped there either
+    way). docs/performance.md gives the measured gains."""
+    f = flat_view(ls)
+    _friction_lanes(f, dp, True)
+    _first_stage_lanes(f, pp, dp, False)
+    _friction_lanes(f, dp, False)
+    _middle_stage_lanes(f, pp, dp, False, True)
+    _friction_lanes(f, dp, False)
+    _middle_stage_lanes(f, pp, dp, False, False)
+    _friction_lanes(f, dp, False)
+    _last_stage_lanes(f, pp, dp, False)
+
+
+@nb.njit(cache=True, inline="always", error_model="numpy")
+def any_leakage(ls, dp):
+    """Whether any run of the block has a leakage (disturbance, or fault at the current step's
+    start, midpoint or end): it then takes :func:`rk4_lanes`, else :func:`rk4_lanes_dry`.
+
+    Inlined, and it calls nothing: an inlined function's array arguments are new references in
+    the caller, which numba removes again only where no call lies between, while a function
+    that calls others keeps the references it takes on every array argument (two atomic
+    operations each, on every call); so the caller calls the two RK4 copies itself."""
+    f = flat_view(ls)
+    leaky = False
+    for l in range(dp.shape[1]):
+        leaky = leaky or dp[DP_LEAK, l] != 0.0 or f[L_F * BLOCK + l] != 0.0 or f[(L_F + 3) * BLOCK + l] != 0.0 \
+            or f[(L_F + 6) * BLOCK + l] != 0.0
+    return leaky
+
+
+@nb.njit(cache=True, inline="always", error_model="numpy")
 def measure(ls, y):
     """The true states of every run of a block into ``y`` (3, run); the simulator then adds the
     sensor faults and :func:`ehadata.simulation.noise.noise_and_quantise` (6.2)."""

@@ -142,13 +142,18 @@ def divergence(ls, pp, u_prev, active, p_limit_factor, y_limit, reason):
 
 
 @nb.njit(cache=True, error_model="numpy")
-def split_sample(t, t_end, n_step, h_k, x1, x2, x3, u, pv, dv, ft, nf, ev, q, sf, rs_l, rc_l, rs_q, rc_q,
-                 sw_l, cw_l, sw_q, cw_q):
+def split_sample(t, t_end, n_step, h_k, x1, x2, x3, u, pv, dv, faults, r, nf, events, q, sf_all, lane, rs_l, rc_l,
+                 rs_q, rc_q, sw_l, cw_l, sw_q, cw_q):
     """One run's plant over a sample with an event inside it: a step that contains an event is
-    split there, with the forcing evaluated directly; the others are the regular steps.
+    split there, with the forcing evaluated directly; the others are the regular steps. The run
+    is row ``r`` of the batch's ``faults`` and ``events`` and row ``lane`` of the block's sensor
+    fault states ``sf_all``.
 
     Called once per run and event, so compiled as a function of its own rather than inlined in
-    the loop over samples (it holds a whole scalar RK4, :func:`ehadata.plant.rk4_step`)."""
+    the loop over samples (it holds a whole scalar RK4, :func:`ehadata.plant.rk4_step`). It
+    takes the run's rows itself: a row view costs two reference counts, which in the caller
+    would be paid on every sample (:func:`ehadata.simulation.batch.sensor_fault_steps`)."""
+    ft, ev, sf = faults[r], events[r], sf_all[lane]
     n_ev = ev.shape[0]
     f0, fa_, qa_ = dv[DP_F0], dv[DP_FA], dv[DP_QA]
     for s_i in range(1, n_step + 1):
