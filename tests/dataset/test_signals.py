@@ -24,6 +24,9 @@ from .conftest import TINY, make_campaign, quiet_generate
 REPO = Path(__file__).parents[2]
 RUN_SLOW = "import sys; from tests.dataset.slow_simulator import main; sys.exit(main(sys.argv[1:]))"
 PROGRESS = ("plan [", "simulate [", "merge [")
+#: numba's one-line compile notices (ehadata.compilation): printed when this or another process
+#: on the machine compiles, which the interrupted run does not control
+COMPILE_NOTICES = ("ehadata: compiling ", "ehadata: waiting for ")
 
 pytestmark = pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="reads processes from /proc")
 
@@ -113,7 +116,7 @@ def test_sigterm_and_ctrl_c_stop_with_one_line_and_resume(signum, to_group, stat
     (os.killpg if to_group else os.kill)(proc.pid, signum)
     _, err = proc.communicate(timeout=60)
     assert proc.returncode == status, err
-    lines = [ln for ln in err.splitlines() if not ln.startswith(PROGRESS)]
+    lines = [ln for ln in err.splitlines() if not ln.startswith(PROGRESS + COMPILE_NOTICES)]
     name = signal.Signals(signum).name
     assert lines == [f"ehadata generate: interrupted by {name}; the published shards are kept: run the same "
                      f"command with --resume to finish"], err
