@@ -41,6 +41,8 @@ def chapter_runs():
 
 @pytest.mark.parametrize("name", list(DIAGNOSERS))
 def test_contract(request, runs, name):
+    if name == "minirocket":
+        pytest.importorskip("sktime")                             # the minirocket extra
     if name in CHAPTER:
         runs = request.getfixturevalue("chapter_runs")[CHAPTER[name]]
     d = make_diagnoser(name, **FAST.get(name, {}))
