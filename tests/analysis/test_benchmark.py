@@ -10,6 +10,7 @@ import pytest
 from ehadata.analysis.benchmark import SuiteEntry, scaled_campaign
 from ehadata.cli import main
 from ehadata.errors import ConfigError
+from tests.diagnosers.data import CH6_WORKING_GAINS
 
 #: A chapter-4 campaign of 3 s runs (onsets in [1.5, 2] s) with swept leakage C_t0 and alpha
 #: and swept position-sensor biases, and a chapter-6 campaign with fixed sensor-fault sizes.
@@ -53,14 +54,7 @@ controller = "ch6-proposed"
 sensors = "realistic"
 disturbance = "ch6"
 [base.gains]
-nuio_design = "mixed"
-valve_gain_pressure = "zero"
-position_threshold_m = 0.00012808227539103
-velocity_threshold_m_s = 0.020234690230542324
-pressure_threshold_pa = 106551.31135609112
-isolation_threshold_position = 1e-06
-isolation_threshold_velocity = 1.9002722519955237
-isolation_threshold_pressure = 0.01710797471282731
+""" + CH6_WORKING_GAINS + """
 
 [classes.healthy]
 weight = 2

@@ -13,6 +13,7 @@ from pathlib import Path
 import numpy as np
 
 from ehadata.diagnosers import Runs
+from ehadata.tomlfiles import parse
 from ehadata.scenario import scenario_from_dict
 from ehadata.simulation import simulate
 
@@ -133,6 +134,13 @@ runs = 1
 faults = [{ kind = "leakage", ct0 = 2e-8, alpha_per_s = 1000.0, onset_s = 1.6 }]
 """
 
+#: ``[base.gains]`` of generators/ch6_sensor.toml as TOML lines: ch6-proposed's working
+#: configuration with the NUIO thresholds calibrated for the realistic sensors, read from the
+#: shipped campaign so that the tests follow its calibration.
+_CH6_SENSOR = Path(__file__).resolve().parents[2] / "generators" / "ch6_sensor.toml"
+CH6_WORKING_GAINS = "\n".join(f"{k} = {v!r}" for k, v in
+                               parse(_CH6_SENSOR.read_text(), str(_CH6_SENSOR))["base"]["gains"].items())
+
 #: Chapter-6 in-loop diagnosers: ch6-proposed in the working configuration with the realistic
 #: sensors' thresholds of generators/ch6_sensor.toml; 6 healthy runs, then a 5 mm position
 #: bias, a 3 bar pressure bias and a 50 mm/s velocity bias (d_s = -5 /s), 2.5 s at 1e-4 s, float64.
@@ -152,14 +160,7 @@ controller = "ch6-proposed"
 sensors = "realistic"
 disturbance = "ch6"
 [base.gains]
-nuio_design = "mixed"
-valve_gain_pressure = "zero"
-position_threshold_m = 0.00012808227539103
-velocity_threshold_m_s = 0.020234690230542324
-pressure_threshold_pa = 106551.31135609112
-isolation_threshold_position = 1e-06
-isolation_threshold_velocity = 1.9002722519955237
-isolation_threshold_pressure = 0.01710797471282731
+""" + CH6_WORKING_GAINS + """
 
 [classes.healthy]
 runs = 6
